@@ -14,9 +14,12 @@ from robotarium_agg.core.sensing import SignMeasurements
 from robotarium_agg.core.tight_law import (
     BLOCKED,
     CAUTION,
+    TIGHT_PAPER_SCALE,
     TightController,
     TightParams,
     caution_speed,
+    near_sensor,
+    tight_law,
 )
 from robotarium_agg.sim.world import SwarmSim, spawn_annulus
 
@@ -56,6 +59,73 @@ def test_rules_hand_values():
     near2 = meas([1, -1, 1, 1], [False, False, False, True], [0, 0, 0, -1])
     v, u = c.step(far, 1.1, near2)
     assert c.state.mode[2] == CAUTION and v[2] == pytest.approx(0.25) and u[2] == pytest.approx(0.6)
+
+
+def test_blocked_turns_away_from_the_near_cone_closest():
+    """BLOCKED steers with the near cone's sgn delta (hand values), not the far cone's."""
+    c = TightController(G, 3, P)
+    # agent 0: the blocking neighbour at 88 deg on the right, outside the 85 deg far cone (far
+    # cone empty, sgn delta 0); agent 1: the far cone's closest is another agent on the left
+    # (+1) while the near cone's is on the right (-1); agent 2: both agree (+1)
+    far = meas([1, -1, 1], [False, True, True], [0, 1, 1])
+    near = meas([1, -1, 1], [True, True, True], [-1, -1, 1])
+    v, u = c.step(far, 0.0, near)
+    assert c.state.mode.tolist() == [BLOCKED] * 3 and v.tolist() == [0.0] * 3
+    # u = beta sgn(theta_dot) - k sgn(delta_near), eq. (6) with the near cone's closest
+    assert u.tolist() == [pytest.approx(0.6 + 8.6), pytest.approx(-0.6 + 8.6),
+                          pytest.approx(0.6 - 8.6)]
+
+
+def test_tight_law_pure_hand_values():
+    """The array form (what a submission copies): modes, in-place memory, speeds, turn rates."""
+    mode = np.array([FREE, FREE, BLOCKED, CAUTION], dtype=np.int8)
+    t_sw = np.array([0.0, 0.0, 1.0, 0.5])
+    v_sw = np.array([2.0, 2.0, 0.0, 2.0])
+    v_last = np.array([2.0, 1.5, 0.0, 1.0])
+    out = tight_law(mode, t_sw, v_sw, v_last,
+                    np.array([1, -1, 1, -1], np.int8),              # sgn theta_dot
+                    np.array([False, True, False, True]),           # far in-cone bit
+                    np.array([False, False, False, True]),          # in-ring bit
+                    np.array([False, False, False, False]),         # near in-cone bit
+                    np.array([0, 0, 0, 0], np.int8), 1.5,           # near sgn delta, t [s]
+                    *(np.full(4, x) for x in (2.0, 0.6, 0.6, 8.6, 3.0, 1.0)), 0.25)
+    m, t_sw2, v_sw2, v, u = out
+    assert v_sw2 is v_sw
+    assert m.tolist() == [FREE, CAUTION, FREE, CAUTION]
+    assert t_sw2 is t_sw and t_sw.tolist() == [0.0, 1.5, 1.5, 0.5]    # entries remembered
+    assert v_sw.tolist() == [2.0, 1.5, 0.0, 2.0]
+    # FREE since 0 at 2 m/s: 2; CAUTION just entered at 1.5 m/s: 1.5; FREE just entered from
+    # rest: eq. (20) starts at v(t_f) = 0; CAUTION since 0.5 s from 2 m/s at 3 m/s^2: floored
+    # at v_c = 0.25 and capped there inside the ring anyway
+    assert v.tolist() == [pytest.approx(2.0), pytest.approx(1.5), 0.0, pytest.approx(0.25)]
+    assert u.tolist() == [pytest.approx(0.6), pytest.approx(-0.6), pytest.approx(0.6),
+                          pytest.approx(-0.6)]
+
+
+def test_side_by_side_pair_is_not_a_deadlock():
+    """The deadlock of N = 200, seed 1: two agents homing side by side, 0.749 m apart.
+
+    Both at R = 30 m head for O; each sees the other at pi/2 - d/(2R) = 89.3 deg: inside the
+    near cone (pi/2, d_b = 0.75 m), outside the far one (85 deg).  Steering by the far cone's
+    sgn delta (= 0) they stayed at 30.0 m for the whole run; by the near cone's they turn
+    away, unlock and home as a pair (measured: 17.15 m from O after 30 s), never closer than
+    d_phi.
+    """
+    from robotarium_agg.core.sensing import SensorModel, sense_detailed
+    R, d = 30.0, 0.749
+    half = math.asin(d / (2 * R))
+    a = math.radians(164.0) + np.array([-half, half])
+    poses = np.stack([R * np.cos(a), R * np.sin(a), a + math.pi])
+    model = SensorModel.from_gains(G)
+    assert not sense_detailed(poses, model).measurements.in_fov.any()
+    near = sense_detailed(poses, near_sensor(model, 0.75, math.pi / 2))
+    assert near.measurements.in_fov.all()
+    np.testing.assert_allclose(np.abs(near.bearing), math.pi / 2 - half, atol=1e-9)
+    sim = SwarmSim(G, poses, dt=0.02, controller=TightController(G, 2, TIGHT_PAPER_SCALE, dt=0.02))
+    sim.run(30.0)
+    r = np.hypot(sim.poses[0], sim.poses[1])
+    assert (r < 20.0).all()
+    assert sim.min_pair_ever >= G.d_phi
 
 
 def test_ring_cap():

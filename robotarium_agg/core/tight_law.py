@@ -23,7 +23,18 @@ No positions, distances or communication.  Modes, per agent:
              ``u = kappa sgn(theta_dot)``, and brake at ``lam`` (eq. 6's ramp) down to the creep
              speed ``v_c`` instead of 0: ``v = max(v(t_e) - lam (t - t_e), v_c)``;
 ``BLOCKED``  something within ``d_b``: the paper's engaged steering ``u = beta sgn(theta_dot)
-             - k sgn(delta_ij)`` (eq. 6) at ``v = 0`` (turn away from the closest in place).
+             - k sgn(delta_ij)`` (eq. 6) at ``v = 0``, with ``delta_ij`` the bearing of the
+             closest agent in the **near** cone (turn away in place from what blocks).
+
+Why the near cone's sgn delta (the deadlock of N = 200, seed 1, in the compactness study): an
+earlier version steered BLOCKED agents with the far cone's sgn delta.  Two agents homing side by
+side 0.749 m apart, 95 m from O, saw each other at bearings of about +-89.8 deg: inside the near
+cone (pi/2), outside the far one (85 deg).  The far cone held nothing, so sgn delta = 0 and
+``u = beta sgn(theta_dot)``: each kept its heading on O with ``v = 0`` (one of them flickered
+between BLOCKED and FREE at the 90 deg edge, and eq. (20) restarts from ``v(t_f) = 0`` on
+every entry).  Neither moved for the rest of the run (ratio 17.95 instead of about 3.2).  With
+the near cone's sgn delta the blocked agent turns away at ``k - beta`` and the pair unlocks.
+The rule uses only the sign measurements of the near sensor above.
 
 Inside the target ring (in-ring bit) the speed is capped at ``v_c`` (the packing-aware ring):
 the agents do not stop at ``R_th`` but creep on towards O until blocked, so the ring fills from
@@ -99,7 +110,8 @@ __all__ = [
     "TightParams",
     "caution_speed",
     "near_sensor",
-    "tight_commands",
+    "tight_law",
+    "tight_modes",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -182,20 +194,40 @@ def caution_speed(t: float, t_e: FloatArray, v_e: FloatArray, lam: float | Float
     return np.maximum(v_e - (t - t_e) * np.asarray(lam, dtype=float), v_c)
 
 
-def tight_commands(mode: NDArray[np.int8], t: float, t_switch: FloatArray, v_switch: FloatArray,
-                   meas: SignMeasurements, g: GainArrays, p: TightParams) -> tuple[FloatArray, FloatArray]:
-    """``(v, u)`` of every agent for the given modes (module docstring), pure."""
-    free = mode == FREE
-    caution = mode == CAUTION
-    v = np.where(free, free_speed(t, t_switch, v_switch, g.v_max, g.recovery_rate),
-                 np.where(caution, caution_speed(t, t_switch, v_switch, p.lam(g.lam), p.creep_speed),
-                          0.0))
-    if p.ring_cap:
-        v = np.where(meas.inside_target, np.minimum(v, p.creep_speed), v)
-    homing = free_turn_rate(meas.sgn_theta_dot, g.kappa)
-    u = np.where(free | caution, homing,
-                 engaged_turn_rate(meas.sgn_theta_dot, meas.sgn_delta, g.beta, g.k))
-    return v, u
+def tight_law(mode: NDArray[np.int8], t_switch: FloatArray, v_switch: FloatArray,
+              v_last: FloatArray, sgn_theta_dot: NDArray[np.int8], in_fov: NDArray[np.bool_],
+              inside_target: NDArray[np.bool_], near_in_fov: NDArray[np.bool_], near_sgn_delta: NDArray[np.int8], t: float,
+              v_max: FloatArray, kappa: FloatArray, beta: FloatArray, k: FloatArray,
+              lam: FloatArray, recovery_rate: FloatArray, creep_speed: float,
+              ring_cap: bool = True
+              ) -> tuple[NDArray[np.int8], FloatArray, FloatArray, FloatArray, FloatArray]:
+    """One update of the tight law (module docstring) from the sign measurements, pure arrays.
+
+    ``sgn_theta_dot, in_fov, inside_target``: the paper's measurements at ``d_c`` over
+    ``delta_c`` (its sgn delta is not needed); ``near_in_fov, near_sgn_delta``: the near
+    sensor's in-cone bit and sgn delta of its closest (range ``d_b``, half-angle ``pi / 2``).
+    A BLOCKED agent turns away from the closest in its *near* cone, the one that blocked it:
+    the far cone may hold a different agent on the other side, or nothing at all when the
+    blocking one is between ``delta_c`` and ``pi / 2`` (the deadlock of the module docstring).  Arrays are (N,); ``t`` [s], speeds
+    [m/s], turn rates [rad/s], ``lam`` [m/s^2] (the CAUTION deceleration), ``creep_speed``
+    ``v_c`` [m/s].  ``t_switch`` and ``v_switch`` (entry time and speed of the current mode)
+    are updated in place, as in :func:`~robotarium_agg.core.controller.switched_law`.
+
+    Returns ``(mode, t_switch, v_switch, v, u)``.
+    """
+    target_mode = tight_modes(in_fov, near_in_fov)
+    switched = target_mode != mode
+    t_switch[switched] = t
+    v_switch[switched] = v_last[switched]
+    free = target_mode == FREE
+    caution = target_mode == CAUTION
+    v = np.where(free, free_speed(t, t_switch, v_switch, v_max, recovery_rate),
+                 np.where(caution, caution_speed(t, t_switch, v_switch, lam, creep_speed), 0.0))
+    if ring_cap:
+        v = np.where(inside_target, np.minimum(v, creep_speed), v)
+    u = np.where(free | caution, free_turn_rate(sgn_theta_dot, kappa),
+                 engaged_turn_rate(sgn_theta_dot, near_sgn_delta, beta, k))
+    return target_mode, t_switch, v_switch, v, u
 
 
 def near_sensor(model: SensorModel, near_range: float, near_half_angle: float) -> SensorModel:
@@ -204,9 +236,9 @@ def near_sensor(model: SensorModel, near_range: float, near_half_angle: float) -
                        target=model.target)
 
 
-def tight_modes(meas: SignMeasurements, near: SignMeasurements) -> NDArray[np.int8]:
+def tight_modes(in_fov: NDArray[np.bool_], near_in_fov: NDArray[np.bool_]) -> NDArray[np.int8]:
     """FREE / CAUTION / BLOCKED from the in-cone bits at ``d_c`` and at ``d_b``."""
-    return np.where(near.in_fov, BLOCKED, np.where(meas.in_fov, CAUTION, FREE)).astype(np.int8)
+    return np.where(near_in_fov, BLOCKED, np.where(in_fov, CAUTION, FREE)).astype(np.int8)
 
 
 class TightController:
@@ -256,11 +288,11 @@ class TightController:
         t = check_step_inputs(self.n, t, self._t_last, meas=meas, near=near)
         self._t_last = t
         s = self.state
-        mode = tight_modes(meas, near)
-        switched = mode != s.mode
-        s.t_switch[switched] = t
-        s.v_switch[switched] = s.v[switched]
-        s.mode = mode
-        v, u = tight_commands(mode, t, s.t_switch, s.v_switch, meas, self.gains, self.params)
+        g = self.gains
+        s.mode, s.t_switch, s.v_switch, v, u = tight_law(
+            s.mode, s.t_switch, s.v_switch, s.v, meas.sgn_theta_dot, meas.in_fov,
+            meas.inside_target, near.in_fov, near.sgn_delta, t, g.v_max, g.kappa, g.beta, g.k,
+            self.params.lam(g.lam), g.recovery_rate, self.params.creep_speed,
+            self.params.ring_cap)
         s.v = v
         return np.stack([v, u])
