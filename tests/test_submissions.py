@@ -187,6 +187,54 @@ def test_generated_loop_is_the_adapter_bit_for_bit(scenario, n, enter, tmp_path,
     assert len(made) == 1 and made[0].poses.tolist() == world.poses.tolist()
 
 
+@pytest.mark.parametrize("scenario, n, duration", [("ring", 20, 12.0), ("obstacles", 9, 6.0)])
+def test_generated_tight_loop_is_the_adapter_with_the_tight_law(scenario, n, duration, tmp_path,
+                                                                 monkeypatch):
+    """``--method tight``: the file's loop is the adapter driving TightController bit for bit."""
+    from robotarium_agg.core.controller import FREE
+    from robotarium_agg.core.gains import ROBOTARIUM_GTERNAL
+    from robotarium_agg.core.tight_law import CAUTION, TIGHT_GTERNAL, TightController
+    from robotarium_agg.robotarium.platform import TESTBED
+    o = SubmitOptions(scenario, n=n, seed=2, duration=duration, method="tight",
+                      gains="ROBOTARIUM_GTERNAL")
+    text, sc = render(o)
+    assert "tight_law(" in text and "near_range, near_half_angle = np.full(N, 0.25)" in text
+    rps = types.ModuleType("rps")
+    rr = types.ModuleType("rps.robotarium")
+    rr.Robotarium = _FakeRobotarium
+    monkeypatch.setitem(sys.modules, "rps", rps)
+    monkeypatch.setitem(sys.modules, "rps.robotarium", rr)
+    monkeypatch.setenv("ROBOTARIUM_AGG_HEADLESS", "1")
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {"__name__": "submission"}
+    exec(compile(text, "experiment.py", "exec"), ns)
+    ns["main"]()
+    from robotarium_agg.io.runlog import load_log
+    lg = load_log(tmp_path, prefix="agg_")
+    assert lg.problems == [] and lg.meta["completed"] is True
+
+    assert sc.gains == ROBOTARIUM_GTERNAL
+    world = _FakeRobotarium(initial_conditions=ns["INITIAL_POSES"])
+    ctrl = TightController(sc.gains, sc.n, TIGHT_GTERNAL, dt=TESTBED.time_step)
+    ad = AggregationAdapter(world, sc.gains, sc.n, target=sc.target, obstacles=sc.obstacles,
+                            enter_ring=sc.enter_ring, controller=ctrl)
+    recs = [ad.step() for _ in range(len(lg["t"]))]
+    np.testing.assert_array_equal(lg["poses"], np.stack([r.poses for r in recs]))
+    np.testing.assert_array_equal(lg["sent"], np.stack([r.sent for r in recs]))
+    modes = np.stack([r.mode for r in recs])
+    np.testing.assert_array_equal(lg["tight_mode"], modes)
+    assert (modes == CAUTION).any()           # the run exercises all three of the law's modes
+    assert (modes == FREE).any() and (modes == 1).any()
+    # the paper's categories in "mode": CAUTION shown as FREE
+    np.testing.assert_array_equal(lg["mode"], np.where(modes == CAUTION, FREE, modes))
+
+
+def test_tight_needs_gains_that_meet_its_conditions():
+    from robotarium_agg.core.errors import GainError
+    with pytest.raises(GainError, match="near_range"):
+        render(SubmitOptions("ring", method="tight", gains="TABLE_I_SIMULATION"))
+
+
 def test_options_are_checked():
     with pytest.raises(ValueRangeError, match=r"1\.\.20"):
         build_scenario(SubmitOptions("ring", n=21))
@@ -198,7 +246,7 @@ def test_options_are_checked():
         for n in (1, 13, 19, 20):
             for h in ("aim", "random"):
                 assert build_scenario(SubmitOptions(name, n=n, headings=h)).n == n
-    assert set(METHODS) >= {"signs", "barrier"}
+    assert set(METHODS) >= {"signs", "barrier", "tight"}
 
 
 def test_stop_at_ring_is_the_default_and_headings_are_disclosed():

@@ -14,7 +14,8 @@ It imports only numpy, matplotlib (the live figure), the standard library and ``
 The controller is a parameter: :data:`METHODS` maps a method name to a
 :class:`SubmissionMethod` (the package functions it needs, its set-up and its per-step lines).
 ``signs`` is the paper's sign-only law; ``barrier`` is the baseline of ref. [37], a
-straight-line nominal under a barrier certificate. Adding a law is one more entry.
+straight-line nominal under a barrier certificate; ``tight`` is our tight sign-only law
+(:mod:`robotarium_agg.core.tight_law` with ``TIGHT_GTERNAL``). Adding a law is one more entry.
 
 On the testbed the file runs v2's drive-in, the controller for ``DURATION`` s, saves its log
 every ``LOG_EVERY`` steps (about 3 s) as ``agg_chunk_*.npz`` + ``agg_meta.json`` in the working
@@ -30,6 +31,7 @@ import hashlib
 import json
 import re
 import string
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -72,6 +74,9 @@ class SubmissionMethod:
         ``dxu`` (2, N) and the robots' ``mode`` (N,); ``record`` (a dict) adds log fields.
     imports : tuple of str
         Import statements of the testbed's software the lines need (e.g. an rps barrier).
+    params : callable, optional
+        ``params() -> {name: literal}``: values substituted for ``$name`` in ``setup`` (the
+        law's own parameters, read from the package when the file is written).
     """
 
     title: str
@@ -79,10 +84,30 @@ class SubmissionMethod:
     setup: str
     control: str
     imports: tuple[str, ...] = ()
+    params: Callable[[], dict[str, str]] | None = None
+
+    def setup_text(self) -> str:
+        """``setup`` with ``params()`` substituted."""
+        if self.params is None:
+            return self.setup
+        return string.Template(self.setup).substitute(self.params())
 
 
 _COMMON = (("robotarium.commands", "scale_to_wheels"), ("io.runlog", "RunLog"),
            ("robotarium.figure", "LiveFigure"), ("core.controller", "FREE"))
+
+#: The tight law's parameters on the testbed (what ``robotarium-agg run --method ours`` uses).
+TIGHT_PARAMS_NAME = "TIGHT_GTERNAL"
+
+
+def _tight_params() -> dict[str, str]:
+    from ..core import tight_law
+    p: tight_law.TightParams = getattr(tight_law, TIGHT_PARAMS_NAME)
+    return {"params_name": TIGHT_PARAMS_NAME, "near_range": repr(p.near_range),
+            "near_half_angle": repr(p.near_half_angle), "creep_speed": repr(p.creep_speed),
+            "ring_cap": repr(bool(p.ring_cap)),
+            "lam": 'g["lam"]' if p.brake_rate is None else f"np.full(N, {p.brake_rate!r})"}
+
 
 METHODS: dict[str, SubmissionMethod] = {
     "signs": SubmissionMethod(
@@ -129,7 +154,37 @@ METHODS: dict[str, SubmissionMethod] = {
         dxu = np.stack(scale_to_wheels(safe[0], safe[1], *limits))
         record = dict(nominal=nominal)
 '''),
+    "tight": SubmissionMethod(
+        title="The tight sign-only law (ours, issue 12; robotarium_agg/core/tight_law.py):\n"
+              "the paper's measurements plus a near cone (d_b, pi/2); brake to a creep, stop at\n"
+              "d_b; inside R_th robots creep at v_c and never stop (ENTER_RING is not used).",
+        wanted=(("core.sensing", "edge_signs"), ("core.tight_law", "tight_law"), *_COMMON),
+        params=_tight_params,
+        setup='''\
+    g = {name: np.full(N, value) for name, value in GAINS.items()}
+    # the law's own parameters: $params_name of robotarium_agg/core/tight_law.py
+    near_range, near_half_angle = np.full(N, $near_range), np.full(N, $near_half_angle)
+    creep_speed, ring_cap = $creep_speed, $ring_cap
+    law = [g["v_max"], g["kappa"], g["beta"], g["k"], $lam, g["recovery_rate"]]
+    tight_mode = np.full(N, FREE, dtype=np.int8)
+    t_switch, v_switch, v = np.zeros(N), g["v_max"].copy(), g["v_max"].copy()
+''',
+        control='''\
+        signs = edge_signs(x, g["d_c"], g["delta_c"], g["R_th"], TARGET, *EDGES, len(OBSTACLES) + 4)
+        near = edge_signs(x, near_range, near_half_angle, g["R_th"], TARGET, *EDGES,
+                          len(OBSTACLES) + 4)
+        tight_mode, t_switch, v_switch, v, u = tight_law(
+            tight_mode, t_switch, v_switch, v, signs[0], signs[1], signs[3], near[1], near[2], t,
+            *law, creep_speed, ring_cap)
+        # shown and logged as the paper's modes (CAUTION homes like FREE; BLOCKED = ENGAGED)
+        mode = np.where(tight_mode == CAUTION, FREE, tight_mode).astype(np.int8)
+        dxu = np.stack(scale_to_wheels(v, u, *WHEELS))
+        record = dict(sgn_theta_dot=signs[0], in_fov=signs[1], sgn_delta=signs[2],
+                      inside_target=signs[3], near_in_fov=near[1], near_sgn_delta=near[2],
+                      tight_mode=tight_mode, nominal=np.stack([v, u]))
+'''),
 }
+
 
 _TEMPLATE = string.Template('''\
 """Robotarium submission: $scenario_name, $method_name ($n robots, $duration s after the drive-in).
@@ -321,6 +376,10 @@ def render(o: SubmitOptions) -> tuple[str, Scenario]:
 
     sc = build_scenario(o)
     m = METHODS[o.method]
+    if o.method == "tight":
+        from ..core import tight_law
+        # the braking conditions of the law on these gains and the testbed's step (GainError)
+        getattr(tight_law, TIGHT_PARAMS_NAME).check(sc.gains, TIME_STEP)
     ex = _extracted(m)
     imports = sorted(set(ex.imports) | {"import json", "import math", "import os",
                                          "import time", "import numpy as np"},
@@ -347,7 +406,7 @@ def render(o: SubmitOptions) -> tuple[str, Scenario]:
         edge_a=_flat(ea), edge_b=_flat(eb), edge_owner=repr(eo.tolist()),
         wheels=repr((p.wheel_radius, p.base_length, p.max_wheel_speed, p.max_linear_speed)),
         log_every=LOG_EVERY, show_fov=repr(bool(o.fov)), source=ex.source.rstrip() + "\n",
-        setup=m.setup.rstrip("\n"), control=m.control.rstrip("\n"))
+        setup=m.setup_text().rstrip("\n"), control=m.control.rstrip("\n"))
     return text, sc
 
 
