@@ -47,7 +47,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("study compactness", "robotarium_agg.studies.compactness",
      "compactness of seven aggregation methods over N and seeds"),
     ("study robustness", "robotarium_agg.studies.cli_robustness",
-     "fault and noise breaking points (issue 13)"),
+     "fault and noise breaking points"),
 )
 
 #: Groups of two-word commands: group word -> help.
@@ -138,15 +138,15 @@ def _terminated(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def _run(make_parser: Any, argv: list[str]) -> int:
+def _run(make_parser: Any, argv: list[str], base: str = PROG) -> int:
     debug = "--debug" in argv
-    prog = PROG
+    prog = base
     # SIGTERM (a killed job) is handled like Ctrl-C: partial results are kept, exit 130
     old = signal.signal(signal.SIGTERM, _terminated)
     try:
         parser = make_parser(argv)
         args = parser.parse_args(argv)
-        prog = " ".join([PROG, *[w for w in (getattr(args, "command", None),
+        prog = " ".join([base, *[w for w in (getattr(args, "command", None),
                                              getattr(args, "subcommand", None)) if w]])
         return int(args.func(args) or 0)
     except UsageError as exc:
@@ -188,6 +188,27 @@ def standalone(add_parser: Any, handler: Any, argv: Sequence[str] | None = None)
 
     name = add_parser(argparse.ArgumentParser().add_subparsers()).prog.split()[-1]
     return _run(make, [name, *argv])
+
+
+def script(prog: str, add_arguments: Any, handler: Any, argv: Sequence[str] | None = None, *,
+           description: str | None = None) -> int:
+    """A standalone script (``experiments/``) with this module's errors and exit codes.
+
+    ``add_arguments(parser)`` adds the script's options (use
+    :func:`robotarium_agg.io.cliopts.add_options` for the shared ones); ``handler(args) -> int``
+    runs it. ``--quiet`` and ``--debug`` are added here. A user error prints one line
+    (``prog: ConfigError: ...``), exit 2; an interrupt exits 130.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+
+    def make(_argv: object) -> argparse.ArgumentParser:
+        p = _Parser(prog=prog, description=description)
+        add_arguments(p)
+        add_options(p, "quiet", "debug")
+        p.set_defaults(func=handler)
+        return p
+
+    return _run(make, argv, base=prog)
 
 
 if __name__ == "__main__":

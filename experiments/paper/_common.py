@@ -12,7 +12,6 @@ Every experiment script in this directory is ``python <script>.py --config <file
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -29,7 +28,7 @@ from robotarium_agg.core.gains import Gains, preset
 from robotarium_agg.core.obstacles import Circle, ObstacleSet, Polyline
 from robotarium_agg.io.config import check_against, read_json_object
 from robotarium_agg.io.progress import Progress
-from robotarium_agg.io.runlog import LoadedLog, RunLog, json_default, load_log, write_json
+from robotarium_agg.io.runlog import LoadedLog, RunLog, load_log, write_json
 from robotarium_agg.sim.world import SwarmSim, spawn_annulus
 
 
@@ -281,22 +280,61 @@ def experiment_runner(name: str, default_config: Path, defaults: Mapping[str, An
     return run
 
 
+def summary_lines(name: str, m: Mapping[str, Any], out: Path, limit: int = 10) -> list[str]:
+    """At most ``limit`` + 2 lines: the verdict, the top-level scalar metrics, where the files are.
+
+    The full metrics (nested tables, definitions, the run record) go to ``metrics.json`` only.
+    """
+    run = m.get("run", {})
+    head = (f"{name}: {'complete' if m.get('complete') else 'INCOMPLETE: ' + str(m.get('reason'))}"
+            f", seed {run.get('seed')}, {run.get('t_end', 0.0):g} s simulated in "
+            f"{run.get('wall_seconds', 0.0):.1f} s wall")
+    lines = [head]
+    for k, v in m.items():
+        if k in ("complete", "reason") or isinstance(v, (Mapping, list, tuple)) or v is None:
+            continue
+        lines.append(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+        if len(lines) > limit:
+            break
+    figs = m.get("figures") or []
+    lines.append(f"files: {out}/metrics.json (every metric), {out}/log"
+                 + (f", {len(figs)} figure(s) {', '.join(figs)}" if figs else ""))
+    return lines
+
+
 def cli(name: str, default_config: Path, runner: Callable[..., dict[str, Any]],
         argv: Sequence[str] | None = None) -> int:
-    """``--config``, ``--seed``, ``--out``, ``--no-progress``; exit 130 on Ctrl-C."""
-    ap = argparse.ArgumentParser(prog=name, description=f"Paper experiment {name}")
-    ap.add_argument("--config", type=Path, default=default_config)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=Path("out") / name)
-    ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args(argv)
-    try:
-        m = runner(config=args.config, seed=args.seed, out=args.out,
-                   progress=False if args.no_progress else None)
-    except KeyboardInterrupt:
-        print(f"\n{name}: interrupted; partial log and metrics.json (complete: false) in "
-              f"{args.out}", file=sys.stderr)
-        return 130
-    print(json.dumps({k: v for k, v in m.items() if k != "run"}, indent=2, default=json_default))
-    print(f"{name}: wrote {args.out} in {m['run']['wall_seconds']:.1f} s wall", file=sys.stderr)
-    return 0
+    """``--config``, ``--seed``, ``--out``, ``--overwrite``; the package's CLI conventions.
+
+    A user error (a bad config, a used ``--out``) prints one line and exits 2 (``--debug`` for
+    the traceback), Ctrl-C exits 130 keeping the partial log, and a used ``--out`` folder is
+    refused unless ``--overwrite`` (the run writes into a staging folder renamed at the end, so
+    two runs never mix). The end prints a short summary; every metric is in ``metrics.json``.
+    """
+    from robotarium_agg.cli import script
+    from robotarium_agg.io.cliopts import add_options
+    from robotarium_agg.io.outdir import fresh_output
+
+    def add(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--config", type=Path, default=default_config,
+                       help=f"JSON config (default {default_config.name})")
+        add_options(p, "seed", default=1, help="random seed, integer >= 0 (default 1)")
+        add_options(p, "out", default=Path("out") / name,
+                    help=f"output folder (default out/{name})")
+        add_options(p, "overwrite")
+        p.add_argument("--no-progress", action="store_true", help="same as --quiet")
+
+    def handle(args: argparse.Namespace) -> int:
+        quiet = args.no_progress or getattr(args, "quiet", False)
+        with fresh_output(args.out, overwrite=args.overwrite) as stage:
+            try:
+                m = runner(config=args.config, seed=args.seed, out=stage,
+                           progress=False if quiet else None)
+            except KeyboardInterrupt:
+                print(f"\n{name}: interrupted; partial log and metrics.json (complete: false) "
+                      f"in {args.out}", file=sys.stderr)
+                return 130
+        print("\n".join(summary_lines(name, m, args.out)))
+        return 0
+
+    return script(name, add, handle, argv, description=f"Paper experiment {name}")

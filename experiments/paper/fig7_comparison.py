@@ -124,36 +124,46 @@ def draw_figures(result: dict[str, Any], out: Path) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
-    ap.add_argument("--config", type=Path, default=HERE / f"{NAME}.json")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=Path("out") / NAME)
-    ap.add_argument("--sizes", type=int, nargs="+", default=None,
-                    help="override the config's swarm sizes")
-    ap.add_argument("--duration", type=float, default=None, help="override the duration [s]")
-    ap.add_argument("--no-figures", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
-    ap.add_argument("--replot", action="store_true",
-                    help="only redraw the figures from <out>/metrics.json")
-    args = ap.parse_args(argv)
-    if args.replot:
-        res = json.loads((args.out / "metrics.json").read_text())
-        print("\n".join(draw_figures(res, args.out)))
+    from robotarium_agg.cli import script
+    from robotarium_agg.io.cliopts import add_options, positive_float, positive_int
+    from robotarium_agg.io.outdir import fresh_output
+
+    def add(ap: argparse.ArgumentParser) -> None:
+        ap.add_argument("--config", type=Path, default=HERE / f"{NAME}.json")
+        add_options(ap, "seed", default=1, help="random seed, integer >= 0 (default 1)")
+        add_options(ap, "out", default=Path("out") / NAME, help=f"output folder (default out/{NAME})")
+        ap.add_argument("--sizes", type=positive_int, nargs="+", default=None,
+                        help="override the config's swarm sizes")
+        ap.add_argument("--duration", type=positive_float, default=None,
+                        help="override the duration [s]")
+        add_options(ap, "overwrite")
+        ap.add_argument("--no-figures", action="store_true")
+        ap.add_argument("--replot", action="store_true",
+                        help="only redraw the figures from <out>/metrics.json")
+
+    def handle(args: argparse.Namespace) -> int:
+        if args.replot:
+            path = args.out / "metrics.json"
+            if not path.is_file():
+                raise OptionError(f"--replot: expected {path} from an earlier run, got no such file")
+            res = json.loads(path.read_text())
+            print("\n".join(draw_figures(res, args.out)))
+            return 0
+        with fresh_output(args.out, overwrite=args.overwrite) as stage:
+            res = run(args.config, args.seed, stage, sizes=args.sizes, duration=args.duration,
+                      figures=not args.no_figures, verbose=not getattr(args, "quiet", False))
+        for n_str, block in res["sizes"].items():
+            print(f"n = {n_str}")
+            for m, s in block["metrics"].items():
+                print(f"  {m:13s} final {s['final_mean_distance']:7.2f} m  arrive50/90 "
+                      f"{s['t_arrive_50']:6.1f}/{s['t_arrive_90']:6.1f} s  min pair "
+                      f"{s['min_pair_distance']:.3f} m  collisions {s['collision_pair_steps']} "
+                      f"pair-steps, {s['distinct_colliding_pairs']} pairs  wall "
+                      f"{s['wall_time']:.1f} s")
+        print(f"files: {args.out}/metrics.json (every metric) and the figures")
         return 0
-    try:
-        res = run(args.config, args.seed, args.out, sizes=args.sizes, duration=args.duration,
-                  figures=not args.no_figures, verbose=not args.quiet)
-    except OptionError as exc:
-        print(f"{NAME}: {exc}", file=sys.stderr)
-        return 2
-    for n_str, block in res["sizes"].items():
-        print(f"n = {n_str}")
-        for m, s in block["metrics"].items():
-            print(f"  {m:13s} final {s['final_mean_distance']:7.2f} m  arrive50/90 "
-                  f"{s['t_arrive_50']:6.1f}/{s['t_arrive_90']:6.1f} s  min pair "
-                  f"{s['min_pair_distance']:.3f} m  collisions {s['collision_pair_steps']} "
-                  f"pair-steps, {s['distinct_colliding_pairs']} pairs  wall {s['wall_time']:.1f} s")
-    return 0
+
+    return script(NAME, add, handle, argv, description=__doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

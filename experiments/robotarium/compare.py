@@ -180,29 +180,34 @@ def _fmt(x: float | None) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from robotarium_agg.cli import script
+    from robotarium_agg.io.cliopts import add_options
     from robotarium_agg.robotarium.scenarios import SCENARIOS
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenario", choices=sorted(SCENARIOS))
-    ap.add_argument("--out", default=None, help="output directory (default runs/compare_<scenario>)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--duration", type=float, default=None,
-                    help="controller seconds after the drive-in (default: the scenario's)")
-    ap.add_argument("--skip-init", action="store_true", help="skip rps v2's drive-in")
-    args = ap.parse_args(argv)
-    os.environ.setdefault("MPLBACKEND", "Agg")
+    def add(ap: argparse.ArgumentParser) -> None:
+        ap.add_argument("scenario", choices=sorted(SCENARIOS))
+        add_options(ap, "out", default=None,
+                    help="output directory (default runs/compare_<scenario>)")
+        add_options(ap, "seed", "duration")
+        ap.add_argument("--skip-init", action="store_true", help="skip rps v2's drive-in")
 
-    from robotarium_agg.robotarium.scenarios import make_scenario
+    def handle(args: argparse.Namespace) -> int:
+        os.environ.setdefault("MPLBACKEND", "Agg")
+        from robotarium_agg.robotarium.scenarios import make_scenario
 
-    sc = make_scenario(args.scenario, seed=args.seed)
-    out = args.out or os.path.join("runs", f"compare_{args.scenario}")
-    res = compare(sc, out, duration=args.duration, skip_init=args.skip_init)
-    print(json.dumps({"rps_version": res["rps_version"],
-                      "first_logged_poses_identical": res["first_logged_poses_identical"],
-                      **{k: {kk: v for kk, v in s.items() if kk != "series"}
-                         for k, s in res["methods"].items()}}, indent=1))
-    print(f"wrote {out}/comparison.json and {out}/comparison.png")
-    return 0
+        sc = make_scenario(args.scenario, seed=args.seed)
+        out = str(args.out or os.path.join("runs", f"compare_{args.scenario}"))
+        res = compare(sc, out, duration=args.duration, skip_init=args.skip_init)
+        print(f"compare {args.scenario} (seed {args.seed}, rps {res['rps_version']}): first "
+              f"logged poses identical: {res['first_logged_poses_identical']}")
+        for k, s in res["methods"].items():
+            print(f"  {k:8s} " + ", ".join(f"{kk} {v:.4g}" if isinstance(v, float) else f"{kk} {v}"
+                                          for kk, v in s.items()
+                                          if kk != "series" and not isinstance(v, (dict, list))))
+        print(f"files: {out}/comparison.json (every metric) and {out}/comparison.png")
+        return 0
+
+    return script("compare", add, handle, argv, description=__doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

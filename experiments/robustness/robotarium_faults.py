@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from robotarium_agg.core.errors import OptionError
 from robotarium_agg.robotarium.robustness import RpsFaultRun, run_rps
 from robotarium_agg.studies.sweep import _existing_keys, _fmt, execute
 
@@ -98,27 +99,38 @@ def summary(rows: list[dict[str, str]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True)
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--tof-seeds", type=int, default=3)
-    p.add_argument("--duration", type=float, default=60.0)
-    p.add_argument("--summary-only", action="store_true")
-    a = p.parse_args(argv)
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "rps_results.csv"
-    if not a.summary_only:
-        done = _existing_keys(path, COLUMNS, KEY)
-        todo = [r for r in runs(a.seeds, a.duration, a.tof_seeds)
-                if (r.fault, _fmt(float(r.level)), r.sensing, str(r.seed)) not in done]
-        execute(todo, path, fn=one, columns=COLUMNS, executor="serial")
-    with path.open(newline="") as fh:
-        rows: list[dict[str, Any]] = list(csv.DictReader(fh))
-    text = summary(rows)
-    (out / "rps_summary.md").write_text(text)
-    print(text)
-    return 0
+    from robotarium_agg.cli import script
+    from robotarium_agg.io.cliopts import add_options, nonneg_int, positive_float
+
+    def add(p: argparse.ArgumentParser) -> None:
+        add_options(p, "out", required=("out",))
+        p.add_argument("--seeds", type=nonneg_int, default=3, help="seeds 0..K-1 per point")
+        p.add_argument("--tof-seeds", type=nonneg_int, default=3)
+        p.add_argument("--duration", type=positive_float, default=60.0,
+                       help="controller time [s]")
+        p.add_argument("--summary-only", action="store_true")
+
+    def handle(a: argparse.Namespace) -> int:
+        out = Path(a.out)
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / "rps_results.csv"
+        if not a.summary_only:
+            done = _existing_keys(path, COLUMNS, KEY)
+            todo = [r for r in runs(a.seeds, a.duration, a.tof_seeds)
+                    if (r.fault, _fmt(float(r.level)), r.sensing, str(r.seed)) not in done]
+            execute(todo, path, fn=one, columns=COLUMNS, executor="serial")
+        if not path.is_file():
+            raise OptionError(f"--summary-only: expected {path} from an earlier run, got no "
+                              "such file")
+        with path.open(newline="") as fh:
+            rows: list[dict[str, Any]] = list(csv.DictReader(fh))
+        text = summary(rows)
+        (out / "rps_summary.md").write_text(text)
+        print(text)
+        return 0
+
+    return script("robotarium_faults", add, handle, argv,
+                  description=__doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

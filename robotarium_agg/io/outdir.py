@@ -52,7 +52,11 @@ def check_out(out: str | os.PathLike[str], *, overwrite: bool, option: str = "--
 
 @contextmanager
 def fresh_output(out: str | os.PathLike[str], *, overwrite: bool = False) -> Iterator[Path]:
-    """Yield a fresh staging folder; on exit (also on an exception) it becomes ``out``."""
+    """Yield a fresh staging folder; on exit (also on an exception) it becomes ``out``.
+
+    A staging folder left empty (the run failed before writing anything) is removed instead,
+    and ``out`` is left as it was.
+    """
     dest = check_out(out, overwrite=overwrite)
     dest.parent.mkdir(parents=True, exist_ok=True)
     stage = dest.parent / f".{dest.name}.partial-{os.getpid()}"
@@ -62,10 +66,17 @@ def fresh_output(out: str | os.PathLike[str], *, overwrite: bool = False) -> Ite
     try:
         yield stage
     finally:
-        old = None
-        if dest.exists():
-            old = dest.parent / f".{dest.name}.old-{os.getpid()}"
-            os.replace(dest, old)
-        os.replace(stage, dest)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        if not any(stage.iterdir()):  # nothing written (e.g. refused before it ran): no folder
+            stage.rmdir()
+        else:
+            _replace(stage, dest)
+
+
+def _replace(stage: Path, dest: Path) -> None:
+    old = None
+    if dest.exists():
+        old = dest.parent / f".{dest.name}.old-{os.getpid()}"
+        os.replace(dest, old)
+    os.replace(stage, dest)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
