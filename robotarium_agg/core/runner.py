@@ -65,6 +65,7 @@ from numpy.typing import NDArray
 
 from .controller import SwarmController
 from .errors import OptionError, ShapeError, ValueRangeError
+from .fastpath import FusedLaw, FusedSensor, fused_supported
 from .gains import Gains
 from .neighbours import NeighbourList
 from .obstacles import ObstacleSet, as_obstacle_set
@@ -356,6 +357,13 @@ class SignOnlyPolicy:
     near_measurement_transform : callable, optional
         ``f(near, t) -> SignMeasurements`` between the near sensor and the controller (its own
         fault state, e.g. a second delay line); only used with such a controller.
+    fast : bool
+        Use the fused small-swarm step of :mod:`~robotarium_agg.core.fastpath` where it
+        applies (default True): the all-pairs sensing (``sensing_method="pairs"``, or
+        ``"auto"`` up to 150 agents) and, for a :class:`SwarmController` fed by the sensing
+        itself (no ``measurement_transform``, nobody removed), the law.  Bit-identical
+        results; False keeps the reference path (sensing functions and
+        :meth:`SwarmController.step`) everywhere.
     """
 
     def __init__(self, gains: Gains | Sequence[Gains], n: int, *,
@@ -368,7 +376,8 @@ class SignOnlyPolicy:
                  neighbour_skin: float | None = None,
                  sensing_pose_transform: ArrayTransform | None = None,
                  nominal_transform: ArrayTransform | None = None,
-                 near_measurement_transform: MeasurementTransform | None = None) -> None:
+                 near_measurement_transform: MeasurementTransform | None = None,
+                 fast: bool = True) -> None:
         if sensing_method not in ("auto", "pairs", "kdtree"):
             raise OptionError(f"sensing_method: expected one of 'auto', 'pairs', 'kdtree', got "
                               f"{sensing_method!r}")
@@ -407,6 +416,15 @@ class SignOnlyPolicy:
         self.sensing_pose_transform = sensing_pose_transform
         self.nominal_transform = nominal_transform
         self.near_measurement_transform = near_measurement_transform
+        # the fused step: everything it needs precomputed here, buffers allocated once
+        self.fast = bool(fast)
+        self._fused_sensor: FusedSensor | None = None
+        self._fused_law: FusedLaw | None = None
+        pairs = sensing_method == "pairs" or (sensing_method == "auto" and self.n <= 150)
+        if self.fast and pairs and fused_supported(self.n, self.obstacles):
+            self._fused_sensor = FusedSensor(self.prepared, self.obstacles)
+            if type(self.controller) is SwarmController:
+                self._fused_law = FusedLaw(self.controller)
 
     def decide(self, poses: FloatArray, t: float) -> SignOnlyDecision:
         """Sense, (remove), decide, (pipeline) at time ``t`` [s]; ``poses`` (3, N) float64."""
@@ -418,6 +436,8 @@ class SignOnlyPolicy:
             detail, min_pair = sense_active(seen, self.prepared, ~c.removed, self.obstacles,
                                             method=self.sensing_method,
                                             min_pair=self.track_min_pair)
+        elif self._fused_sensor is not None:
+            detail, min_pair = self._fused_sensor.sense(seen, min_pair=self.track_min_pair)
         else:
             detail, min_pair = sense_prepared(seen, self.prepared, self.obstacles,
                                               method=self.sensing_method,
@@ -431,7 +451,10 @@ class SignOnlyPolicy:
         if self.measurement_transform is not None:
             meas = _checked(self.measurement_transform(meas, t), "measurement_transform")
             detail = _with_measurements(detail, meas)
-        if self.near_prepared is None:
+        if (self._fused_law is not None and self.measurement_transform is None
+                and not c.n_removed):
+            nominal = self._fused_law.step(meas, t)   # meas straight from the sensing
+        elif self.near_prepared is None:
             nominal = c.step(meas, t)
         else:
             if self._removable and c.n_removed:

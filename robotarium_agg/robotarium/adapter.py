@@ -107,6 +107,10 @@ class AggregationAdapter:
         safety net and the check distance keep the true poses), ``f(meas, t)`` between sensing
         and the controller, ``f(commands, t)`` on the controller's command **before** the wheel
         saturation (what is sent stays wheel-feasible, as a real robot's wheels would make it).
+    fast : bool
+        The fused small-swarm step (:mod:`robotarium_agg.core.fastpath`) and the command
+        pipeline's feasible-command shortcut (default True; bit-identical results). False
+        keeps the reference path (``bench/bench_adapter.py`` times both).
     """
 
     def __init__(self, backend: Backend, gains: Gains | Sequence[Gains], n: int, *,
@@ -117,7 +121,8 @@ class AggregationAdapter:
                  enter_ring: bool = False, controller: Any = None,
                  pose_transform: Callable[[FloatArray, float], FloatArray] | None = None,
                  command_transform: Callable[[FloatArray, float], FloatArray] | None = None,
-                 measurement_transform: Callable[[Any, float], Any] | None = None) -> None:
+                 measurement_transform: Callable[[Any, float], Any] | None = None,
+                 fast: bool = True) -> None:
         self.backend = backend
         self.gains = gains
         self.n = n
@@ -130,12 +135,13 @@ class AggregationAdapter:
         self.obstacles = as_obstacle_set(obstacles)
         obs = self.obstacles if self.obstacles is not None else ObstacleSet()
         self.world_obstacles = obs + (arena_walls(*arena) if walls else ())
-        self.commands = CommandPipeline(platform, safety_net, intervention_tol=intervention_tol)
+        self.commands = CommandPipeline(platform, safety_net, intervention_tol=intervention_tol,
+                                        fast=fast)
         self.policy = SignOnlyPolicy(gains, n, target=target, obstacles=self.world_obstacles,
                                      enter_ring=enter_ring, pipeline=self.commands,
                                      controller=controller, sensing_pose_transform=pose_transform,
                                      measurement_transform=measurement_transform,
-                                     nominal_transform=command_transform)
+                                     nominal_transform=command_transform, fast=fast)
         self.controller: SwarmController = self.policy.controller
         self.model: SensorModel = self.policy.model
         self.runner = Runner(backend, self.policy, n=n,

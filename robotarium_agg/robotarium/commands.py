@@ -212,6 +212,17 @@ def saturate_commands(dxu: Any, *, wheel_radius: float, base_length: float,
     return np.vstack([v, w])
 
 
+def _largest_wheel_sum(two_r: float, wmax: float) -> float:
+    """The largest float ``s`` with ``s / two_r <= wmax`` in float64 (``_peak_wheel``'s
+    quotient [rad/s] of a wheel-speed sum ``s`` [m/s] by ``2 r`` [m])."""
+    s = wmax * two_r
+    while s / two_r > wmax:
+        s = math.nextafter(s, -math.inf)
+    while math.nextafter(s, math.inf) / two_r <= wmax:
+        s = math.nextafter(s, math.inf)
+    return s
+
+
 @dataclass(frozen=True, eq=False)
 class PipelineRecord:
     """What :class:`CommandPipeline` did in one step ((2, N) arrays [m/s; rad/s])."""
@@ -237,6 +248,11 @@ class CommandPipeline:
     intervention_tol : float
         A step counts as an intervention when the safety net changes any command by more
         than this [m/s or rad/s].
+    fast : bool
+        Validate the platform's limits once, here, and, for a finite (2, N) float64 command
+        that is already wheel-feasible (the usual case: :func:`scale_to_wheels` would return
+        it unchanged, ``x * 1.0``), skip the scaling; anything else goes through
+        :func:`saturate_wheels` as with ``fast=False`` (same results, same errors).
 
     Attributes
     ----------
@@ -247,21 +263,54 @@ class CommandPipeline:
     """
 
     def __init__(self, platform: Any, safety_net: Callable[[FloatArray, FloatArray], FloatArray]
-                 | None = None, *, intervention_tol: float = 1e-3) -> None:
+                 | None = None, *, intervention_tol: float = 1e-3, fast: bool = True) -> None:
         self.platform = platform
         self.safety_net = safety_net
         self.intervention_tol = positive(intervention_tol, "intervention_tol", allow_zero=True)
         self.saturated_steps = 0
         self.interventions = 0
+        self.fast = bool(fast)
+        if self.fast:  # saturate_wheels' checks of the limits, once
+            r = positive(platform.wheel_radius, "wheel_radius")
+            l_ = positive(platform.base_length, "base_length")
+            wmax = positive(platform.max_wheel_speed, "max_wheel_speed")
+            vmax = (wmax * r if platform.max_linear_speed is None
+                    else positive(platform.max_linear_speed, "max_linear_speed"))
+            self._factors = np.array([[2.0], [l_]])
+            self._bounds = np.array([[2.0 * vmax], [_largest_wheel_sum(2.0 * r, wmax)]])
+            self.fast = math.isfinite(2.0 * vmax)
+
+    def _feasible(self, nominal: Any) -> bool:
+        """``nominal`` is a finite (2, N) float64 array that :func:`scale_to_wheels` returns
+        unchanged: no ``|v| > vmax`` and no :func:`_peak_wheel` above ``wmax``.
+
+        ``_peak_wheel`` is ``max(|2v - lw|, |2v + lw|) / (2r)`` and the larger of the two
+        magnitudes is the rounded ``|2v| + |lw|`` bit for bit, so ``peak > wmax`` is
+        ``|2v| + |lw| > s*`` with ``s*`` the largest float whose quotient by ``2r`` rounds to
+        at most ``wmax`` (division is monotonic); ``|v| > vmax`` is ``|2v| > 2 vmax``
+        (exact doublings).
+        """
+        if (type(nominal) is not np.ndarray or nominal.dtype != np.float64
+                or nominal.ndim != 2 or nominal.shape[0] != 2
+                or np.count_nonzero(np.isfinite(nominal)) != nominal.size):
+            return False
+        a = np.multiply(nominal, self._factors)             # [2 v; l w]
+        np.abs(a, out=a)
+        np.add(a[0], a[1], out=a[1])                        # [|2 v|; |2 v| + |l w|]
+        return not np.count_nonzero(a > self._bounds)
 
     def __call__(self, nominal: FloatArray, poses: FloatArray) -> tuple[FloatArray, PipelineRecord]:
-        p = self.platform
-        v, w = saturate_wheels(nominal[0], nominal[1], wheel_radius=p.wheel_radius,
-                               base_length=p.base_length, max_wheel_speed=p.max_wheel_speed,
-                               max_linear_speed=p.max_linear_speed)
-        saturated = np.stack([v, w])
-        if np.any(np.abs(saturated - nominal) > 1e-12):
-            self.saturated_steps += 1
+        if self.fast and self._feasible(nominal):
+            # scale_to_wheels' scale is 1.0 everywhere and its guard loop stops at once
+            saturated = nominal.copy()
+        else:
+            p = self.platform
+            v, w = saturate_wheels(nominal[0], nominal[1], wheel_radius=p.wheel_radius,
+                                   base_length=p.base_length, max_wheel_speed=p.max_wheel_speed,
+                                   max_linear_speed=p.max_linear_speed)
+            saturated = np.stack([v, w])
+            if np.any(np.abs(saturated - nominal) > 1e-12):
+                self.saturated_steps += 1
         sent = saturated
         intervened = False
         if self.safety_net is not None:

@@ -17,6 +17,7 @@ Units: m, rad, s.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -198,8 +199,17 @@ def check_distances(poses: FloatArray, platform: Platform = GTERNAL) -> FloatArr
         In the order of ``numpy.triu_indices(N, k=1)``.
     """
     pts = check_points(poses, platform)
-    i, j = np.triu_indices(pts.shape[-1], k=1)
+    i, j = _pair_indices(pts.shape[-1])
     return np.hypot(pts[..., 0, i] - pts[..., 0, j], pts[..., 1, i] - pts[..., 1, j])  # type: ignore[no-any-return]
+
+
+@functools.lru_cache(maxsize=8)
+def _pair_indices(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``numpy.triu_indices(n, k=1)``, computed once per ``n`` (read-only)."""
+    i, j = np.triu_indices(n, k=1)
+    i.setflags(write=False)
+    j.setflags(write=False)
+    return i, j
 
 
 def min_check_distance(poses: FloatArray, platform: Platform = GTERNAL) -> float:
