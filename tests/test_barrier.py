@@ -872,3 +872,99 @@ def test_components_needs_no_osqp(monkeypatch):
     bar = SparseBarrier(solver="components")
     bar(x, converging_nominal(x, np.random.default_rng(6)))
     _kkt_ok(bar)
+
+
+# ------------------------------------------------------------------------------------------
+# DenseBarrier: rps v2's si_with_boundary QP, numpy only (the barrier submission carries it)
+# ------------------------------------------------------------------------------------------
+
+#: BarrierRunner's QP (robotarium/barrier_method.py): radius 0.18 m, gain 150, magnitude limit
+#: v_max / cos(pi/8) (octagon inradius v_max = 0.1 m/s), the arena; walls at 0.4 x the gain.
+DENSE = dict(safety_radius=0.18, barrier_gain=150.0, magnitude_limit=0.1 / math.cos(math.pi / 8))
+
+
+def _dense_params() -> BarrierParams:
+    return BarrierParams(safety_radius=0.18, barrier_gain=150.0,
+                         v_max=DENSE["magnitude_limit"], speed_limit="octagon", boundary=ARENA)
+
+
+def _spread(n: int, rng: np.random.Generator, gap: float = 0.185) -> np.ndarray:
+    """``n`` points in the arena (0.1 m inside the walls) at least ``gap`` m apart."""
+    x = np.zeros((2, 0))
+    while x.shape[1] < n:
+        p = rng.uniform([-1.5, -0.9], [1.5, 0.9])[:, None]
+        if x.shape[1] == 0 or np.min(np.hypot(*(x - p))) > gap:
+            x = np.hstack([x, p])
+    return x
+
+
+def test_dense_barrier_is_the_exact_minimiser_of_the_rps_v2_qp():
+    """Random states: the same answer as the sparse exact solver on every pair, a KKT residual
+    (NNLS on the rows of :func:`barrier_constraints`, an independent assembly) below 1e-6 m/s,
+    and its own reported residual below its tolerance 1e-10 m/s."""
+    from robotarium_agg.baselines.barrier.dual_newton import DenseBarrier
+
+    rng = np.random.default_rng(11)
+    params = _dense_params()
+    for trial in range(40):
+        n = int(rng.integers(2, 21))
+        x = _spread(n, rng) if trial % 2 else grid_scene(n, rng, spacing=0.22, jitter=0.015)
+        u_nom = 0.1 * rng.normal(size=(2, n)) if trial % 3 else -converging_nominal(x, rng)
+        dense = DenseBarrier(**DENSE, boundary=ARENA)
+        u = dense(u_nom, x)
+        assert not dense.failed and dense.kkt <= 1e-10
+        ref = SparseBarrier(safety_radius=0.18, barrier_gain=150.0, v_max=DENSE["magnitude_limit"],
+                            boundary=ARENA, pairs="all", solver="components")(x, u_nom)
+        np.testing.assert_allclose(u, ref, atol=1e-9, rtol=0)
+        assert all_row_violation(x, u, params) <= 1e-9
+        assert kkt_residual(x, u_nom, u, params) <= 1e-6
+
+
+def test_dense_barrier_warm_trajectory_equals_cold_solves():
+    from robotarium_agg.baselines.barrier.dual_newton import DenseBarrier
+
+    rng = np.random.default_rng(3)
+    x = grid_scene(20, rng, spacing=0.24, jitter=0.02)
+    warm = DenseBarrier(**DENSE, boundary=ARENA)
+    for _ in range(30):
+        u_nom = straight_line_velocity(x, np.zeros(2), v_max=0.1)
+        u = warm(u_nom, x)
+        np.testing.assert_allclose(u, DenseBarrier(**DENSE, boundary=ARENA)(u_nom, x),
+                                   atol=1e-9, rtol=0)
+        assert warm.kkt <= 1e-10
+        x = x + 0.033 * u
+
+
+def test_dense_barrier_single_robot_coincident_robots_and_bad_input():
+    from robotarium_agg.baselines.barrier.dual_newton import DenseBarrier
+
+    one = DenseBarrier(**DENSE, boundary=ARENA)
+    u = one(np.array([[0.3], [0.0]]), np.array([[0.0], [0.0]]))  # unlike rps v2, N = 1 solved
+    np.testing.assert_allclose(u, [[0.1], [0.0]], atol=1e-10)     # the octagon's face
+    two = DenseBarrier(**DENSE, boundary=ARENA)
+    out = two(np.ones((2, 2)) * 0.05, np.zeros((2, 2)))           # coincident: infeasible
+    assert two.failed and two.failures == 1
+    np.testing.assert_array_equal(out, 0.0)                       # stopped, as rps v2 does
+    with pytest.raises(ShapeError, match="dxi"):
+        two(np.zeros((2, 3)), np.zeros((2, 2)))
+    with pytest.raises(ValueRangeError, match="x"):
+        two(np.zeros((2, 2)), np.full((2, 2), np.nan))
+    with pytest.raises(ValueRangeError, match="safety_radius"):
+        DenseBarrier(**{**DENSE, "safety_radius": -1.0}, boundary=ARENA)
+
+
+def test_dense_barrier_needs_numpy_only():
+    """What the extractor copies for it imports numpy and the standard library only."""
+    from robotarium_agg.testbed.extract import extract
+
+    ex = extract([("baselines.barrier.dual_newton", "DenseBarrier")], template_code="_.kkt")
+    tops = {i.split()[1].split(".")[0] for i in ex.imports}
+    assert tops <= {"numpy", "math"}, ex.imports
+    ns: dict[str, Any] = {}
+    exec(compile("\n".join(ex.imports) + "\n" + ex.source, "dense", "exec"), ns)
+    x = grid_scene(12, np.random.default_rng(0), spacing=0.22, jitter=0.015)
+    u_nom = -converging_nominal(x, np.random.default_rng(1))
+    copy = ns["DenseBarrier"](**DENSE, boundary=ARENA)
+    from robotarium_agg.baselines.barrier.dual_newton import DenseBarrier
+
+    np.testing.assert_array_equal(copy(u_nom, x), DenseBarrier(**DENSE, boundary=ARENA)(u_nom, x))

@@ -12,6 +12,9 @@ from __future__ import annotations
 import ast
 import hashlib
 import json
+import math
+import os
+import subprocess
 import sys
 import types
 from pathlib import Path
@@ -19,16 +22,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robotarium_agg.baselines.barrier.dual_newton import DenseBarrier
+from robotarium_agg.baselines.barrier.unicycle import (
+    projected_points,
+    si_to_uni_velocities,
+    uni_to_si_velocities,
+)
 from robotarium_agg.core.errors import OptionError, ValueRangeError
 from robotarium_agg.robotarium.adapter import AggregationAdapter
+from robotarium_agg.robotarium.barrier_method import BarrierPolicy, BarrierRunner
+from robotarium_agg.robotarium.platform import ARENA, GTERNAL
 from robotarium_agg.robotarium.scenarios import make_scenario
 from robotarium_agg.testbed import extract as X
+from robotarium_agg.testbed.preflight import testbed_python
 from robotarium_agg.testbed.submission import METHODS, SubmitOptions, build_scenario, render
 from robotarium_agg.testbed.submit import check_out_dir, submit
 
 ROOT = Path(__file__).resolve().parents[1]
 HARDWARE = ROOT / "hardware"
 COMMITTED = sorted(p.parent for p in HARDWARE.glob("*/submission.json"))
+#: DenseBarrier vs rps v2's cvxopt barrier with tolerances 1e-10, m/s (measured up to 4.2e-6 on
+#: ring-trajectory states, where cvxopt's interior point is least accurate; 5e-8 on random ones).
+RPS_V2_TOL = 2e-5
 
 
 def _sha(p: Path) -> str:
@@ -149,11 +164,8 @@ class _FakeRobotarium:
         print("fake debug")
 
 
-@pytest.mark.parametrize("scenario, n, enter", [("obstacles", 7, False), ("ring", 9, True),
-                                                ("path_markers", 20, False)])
-def test_generated_loop_is_the_adapter_bit_for_bit(scenario, n, enter, tmp_path, monkeypatch):
-    o = SubmitOptions(scenario, n=n, seed=3, duration=4.0, enter_ring=enter)
-    text, sc = render(o)
+def _run_with_fake_rps(text: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """Run a generated file's ``main()`` headless on :class:`_FakeRobotarium`: (ns, log, made)."""
     made = []
 
     class R(_FakeRobotarium):
@@ -174,6 +186,15 @@ def test_generated_loop_is_the_adapter_bit_for_bit(scenario, n, enter, tmp_path,
     from robotarium_agg.io.runlog import load_log
     lg = load_log(tmp_path, prefix="agg_")
     assert lg.problems == [] and lg.meta["completed"] is True
+    return ns, lg, made
+
+
+@pytest.mark.parametrize("scenario, n, enter", [("obstacles", 7, False), ("ring", 9, True),
+                                                ("path_markers", 20, False)])
+def test_generated_loop_is_the_adapter_bit_for_bit(scenario, n, enter, tmp_path, monkeypatch):
+    o = SubmitOptions(scenario, n=n, seed=3, duration=4.0, enter_ring=enter)
+    text, sc = render(o)
+    ns, lg, made = _run_with_fake_rps(text, tmp_path, monkeypatch)
 
     world = _FakeRobotarium(initial_conditions=ns["INITIAL_POSES"])  # the file's (6 digits)
     ad = AggregationAdapter(world, sc.gains, sc.n, target=sc.target, obstacles=sc.obstacles,
@@ -233,6 +254,80 @@ def test_tight_needs_gains_that_meet_its_conditions():
     from robotarium_agg.core.errors import GainError
     with pytest.raises(GainError, match="near_range"):
         render(SubmitOptions("ring", method="tight", gains="TABLE_I_SIMULATION"))
+
+
+class _Mapping:
+    """rps_compat's uni->si mapping interface over the package's projection functions."""
+
+    def __init__(self, d: float):
+        self.d = d
+
+    def states(self, poses):
+        return projected_points(poses, self.d)
+
+    def dynamics(self, dxu, poses):
+        return uni_to_si_velocities(dxu, poses, self.d)
+
+
+def test_barrier_file_is_the_barrier_runner_with_the_exact_qp_bit_for_bit(tmp_path, monkeypatch):
+    """The barrier file's loop = BarrierPolicy (the package's barrier method) with the numpy
+    DenseBarrier in place of rps's cvxopt barrier: same poses and commands, bit for bit; every
+    step's QP solved (KKT residual <= 1e-10 m/s), none failed, robots kept apart."""
+    o = SubmitOptions("ring", n=20, duration=6.0, method="barrier")
+    text, sc = render(o)
+    ns, lg, made = _run_with_fake_rps(text, tmp_path, monkeypatch)
+    assert np.all(lg["barrier_kkt"] <= 1e-10) and not np.any(lg["barrier_failed"])
+    world = _FakeRobotarium(initial_conditions=ns["INITIAL_POSES"])
+    d = 0.03
+    policy = BarrierPolicy(
+        n=sc.n, target=sc.target, v_max=sc.gains.v_max,
+        barrier_fn=DenseBarrier(safety_radius=0.18, barrier_gain=150.0,
+                                magnitude_limit=sc.gains.v_max / math.cos(math.pi / 8),
+                                boundary=ARENA),
+        mappings=(_Mapping(d), lambda dxi, poses: si_to_uni_velocities(dxi, poses, d)))
+    runner = BarrierRunner(world, policy)
+    recs = [runner.step() for _ in range(len(lg["t"]))]
+    np.testing.assert_array_equal(lg["poses"], np.stack([r.poses for r in recs]))
+    np.testing.assert_array_equal(lg["sent"], np.stack([r.sent for r in recs]))
+    assert runner.min_check_distance > GTERNAL.collision_distance
+    assert policy.interventions > 0  # the barrier did act
+    assert len(made) == 1 and made[0].poses.tolist() == world.poses.tolist()
+
+
+def test_every_method_file_imports_only_the_testbed_software():
+    allowed = {"json", "math", "os", "time", "pathlib", "numpy", "rps", "matplotlib"}
+    for method in METHODS:
+        text, _ = render(SubmitOptions("ring", method=method))
+        tops = set()
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Import):
+                tops |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                tops.add(node.module.split(".")[0])
+        assert tops <= allowed, (method, tops - allowed)
+
+
+@pytest.mark.testbed
+@pytest.mark.skipif(testbed_python() is None, reason="no testbed venv "
+                    "(hardware/testbed-env.sh .venv-testbed)")
+def test_barrier_file_matches_rps_v2_cvxopt_in_the_testbed_venv(tmp_path):
+    """In the testbed's software (Python 3.10, numpy 2.2, rps 2.1.0): the file's DenseBarrier
+    against rps v2's create_si_barrier_certificate_with_boundary with cvxopt's tolerances
+    tightened to 1e-10, on ring-trajectory states and random states: within RPS_V2_TOL, and our
+    KKT residual <= 1e-10 m/s (bench/bench_submission_barrier.py, --json)."""
+    text, _ = render(SubmitOptions("ring", method="barrier"))
+    (tmp_path / "experiment.py").write_text(text)
+    proc = subprocess.run([testbed_python(), "-s", str(ROOT / "bench" / "bench_submission_barrier.py"),
+                           str(tmp_path), "--steps", "300", "--check-every", "6", "--random",
+                           "40", "--json"], capture_output=True, text=True, timeout=900,
+                          check=True, env={**os.environ, "MPLBACKEND": "Agg"})
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert res["ours_failures"] == 0 and res["trajectory_max_kkt"] <= 1e-10
+    for acc in (res["trajectory_accuracy"], res["random_accuracy"]):
+        assert acc["ours_failed"] == 0 and acc["max_kkt"] <= 1e-10
+        # cvxopt itself fails on some degenerate states at 1e-10 (then it is no reference)
+        assert acc["rps_tight_failed"] <= acc["states"] // 2
+        assert acc["max_diff_tight"] <= RPS_V2_TOL, acc
 
 
 def test_options_are_checked():

@@ -90,10 +90,12 @@ def _load(module: str) -> _Module:
             order.append(node.name)
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
             targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            for t in targets:
-                if isinstance(t, ast.Name):
-                    defs[t.id] = node
-                    order.append(t.id)
+            for t in targets:  # ``A = ...`` and ``A, B = ...`` (copied once, as written)
+                for nm in ([t] if isinstance(t, ast.Name) else
+                           t.elts if isinstance(t, ast.Tuple) else []):
+                    if isinstance(nm, ast.Name):
+                        defs[nm.id] = node
+                        order.append(nm.id)
     m = _Module(module, defs, order, pimp, oimp)
     _CACHE[key] = m
     return m

@@ -129,20 +129,20 @@ METHODS: dict[str, SubmissionMethod] = {
 '''),
     "barrier": SubmissionMethod(
         title="Baseline of Shah & Vachhani (RA-L 2019, ref. [37]): straight-line nominal under\n"
-              "the testbed's barrier certificate (rps, cvxopt).",
+              "the testbed's barrier-certificate QP (rps v2's, solved exactly with numpy).",
         wanted=(("core.nominal", "straight_line_velocity"),
                 ("baselines.barrier.unicycle", "projected_points"),
                 ("baselines.barrier.unicycle", "uni_to_si_velocities"),
-                ("baselines.barrier.unicycle", "si_to_uni_velocities"), *_COMMON),
-        imports=("from rps.utilities.barrier_certificates import "
-                 "create_si_barrier_certificate_with_boundary",),
+                ("baselines.barrier.unicycle", "si_to_uni_velocities"),
+                ("baselines.barrier.dual_newton", "DenseBarrier"), *_COMMON),
         setup='''\
-    # BarrierRunner's defaults (robotarium_agg/robotarium/barrier_method.py): radius 0.18 m
-    # between points 0.03 m ahead, gain 150, octagon inradius v_max, the arena given explicitly
+    # BarrierRunner's QP (robotarium_agg/robotarium/barrier_method.py): rps v2's
+    # create_si_barrier_certificate_with_boundary with radius 0.18 m between points 0.03 m
+    # ahead, gain 150, octagon inradius v_max, the arena; solved exactly (DenseBarrier)
     d, v_max = 0.03, GAINS["v_max"]
-    barrier = create_si_barrier_certificate_with_boundary(
-        safety_radius=0.18, barrier_gain=150.0, magnitude_limit=v_max / math.cos(math.pi / 8),
-        boundary_points=np.array([-1.6, 1.6, -1.0, 1.0]))
+    barrier = DenseBarrier(safety_radius=0.18, barrier_gain=150.0,
+                           magnitude_limit=v_max / math.cos(math.pi / 8),
+                           boundary=(-1.6, 1.6, -1.0, 1.0))
     limits = (*WHEELS[:3], min(v_max, WHEELS[3]))
     mode = np.full(N, FREE, dtype=np.int8)
 ''',
@@ -152,7 +152,7 @@ METHODS: dict[str, SubmissionMethod] = {
         wanted = np.stack(scale_to_wheels(nominal[0], nominal[1], *limits))
         safe = si_to_uni_velocities(barrier(uni_to_si_velocities(wanted, x, d), points), x, d)
         dxu = np.stack(scale_to_wheels(safe[0], safe[1], *limits))
-        record = dict(nominal=nominal)
+        record = dict(nominal=nominal, barrier_kkt=barrier.kkt, barrier_failed=barrier.failed)
 '''),
     "tight": SubmissionMethod(
         title="The tight sign-only law (ours, issue 12; robotarium_agg/core/tight_law.py):\n"

@@ -2,26 +2,13 @@
 
 numpy and scipy only (no OSQP), so a Robotarium submission can carry it.
 
-The barrier QP of :class:`~.certificate.SparseBarrier` (Wang, Ames, Egerstedt 2017) with the
-identity Hessian, written with one-sided rows ``C u <= d`` (a two-sided row ``lo <= a^T u <= hi``
-gives ``a^T u <= hi`` and ``-a^T u <= -lo``)::
-
-    minimise ||u - u_nom||^2 / 2   subject to   C u <= d
-
-has the dual ``min_{lam >= 0} D(lam) = ||u(lam)||^2 / 2 + d^T lam`` with
-``u(lam) = u_nom - C^T lam``, whose gradient is the slack ``s = d - C u(lam)``. The KKT conditions
-are ``lam >= 0``, ``s >= 0``, ``lam_k s_k = 0`` (stationarity holds by construction of ``u``);
-their *natural residual* ``max_k |min(lam_k, s_k)|`` (m/s, the rows are unit-norm) is 0 exactly at
-the optimum, and ``u`` (unique) is then within that residual of feasible.
-
-Bertsekas' projected Newton method (SIAM J. Control Optim. 20(2), 1982) solves the dual: rows
-with ``lam_k <= eps`` and ``s_k > 0`` are held at the bound, the other (free) rows take the
-Newton step of ``(C_F C_F^T + delta I) p_F = s_F``, and an Armijo search along the projection arc
-``P(lam - alpha p)`` guarantees descent, so a degenerate or rank-deficient active set (a jammed
-grid has about as many active rows as velocities, with loops) cannot make it cycle, unlike the
-primal-dual active-set iteration of :mod:`.active_set`. Once the active set is identified a full
-step solves the quadratic exactly; warm-started from the previous call's multipliers (pairs matched
-by ``(i, j)``), a trajectory needs one to three factorizations per call.
+The barrier QP of :class:`~.certificate.SparseBarrier` (Wang, Ames, Egerstedt 2017) with one-sided
+rows ``C u <= d``, solved by projected Newton on its dual (Bertsekas 1982;
+:func:`~.dual_newton.projected_newton`, which also documents the maths). Warm-started from the
+previous call's multipliers (pairs matched by ``(i, j)``), a trajectory needs one to three
+factorizations per call; a degenerate or rank-deficient active set (a jammed grid has about as
+many active rows as velocities, with loops) cannot make it cycle, unlike the primal-dual
+active-set iteration of :mod:`.active_set`.
 
 Pair rows couple only the two agents of a pair, so ``D`` is a sum over the connected components
 of the pair graph: each component has its own residual, its own step length and its own stopping
@@ -47,19 +34,10 @@ from scipy.sparse.csgraph import connected_components
 
 from ...core.validate import FloatArray
 from .constraints import Pattern, carry_rows, csr_layout
+from .dual_newton import _DIVERGED, projected_newton
 from .results import RawSolve
 
 __all__ = ["ComponentNewtonBackend"]
-
-#: Armijo constant and backtracking factor of the projection-arc search.
-_ARMIJO, _BACKTRACK = 1e-4, 0.5
-#: Backtracking halvings before a component's step is taken as it is.
-_MAX_HALVINGS = 40
-#: A multiplier beyond this (m/s) means the dual is unbounded, i.e. the QP is infeasible.
-_DIVERGED = 1e8
-#: Proximal weight at the start of a call, and its Levenberg-Marquardt change factor.
-_DELTA0, _LM_FACTOR = 1e-1, 3.0
-
 
 def _spd_solve(Cf: sp.csr_matrix, delta: float, rhs: FloatArray) -> FloatArray:
     """``(Cf Cf^T + delta I)^-1 rhs`` by one sparse factorization (gradient step if singular)."""
@@ -232,44 +210,16 @@ class ComponentNewtonBackend:
             return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
                             "(coincident agents)", iterations=0,
                             solve_time=time.perf_counter() - t0)
-        u = u_nom - CT @ lam
-        s = d - C @ u
+        lam, u, comp_res, it, touched, diverged = projected_newton(
+            C, CT, d, u_nom, lam, lay.row_comp, lay.var_comp, lay.n_comp, tol=self.tol,
+            max_iter=self.max_iter, delta_min=self.delta, spd_solve=_spd_solve)
+        if diverged:
+            # the dual is unbounded below along a ray: the QP has no feasible point
+            return RawSolve(u=None, status="infeasible",
+                            solver_status=f"projected Newton: multipliers beyond {_DIVERGED:g} "
+                            "(dual unbounded: infeasible rows)", iterations=it,
+                            solve_time=time.perf_counter() - t0)
         tol, nc = self.tol, lay.n_comp
-        rc = lay.row_comp
-        touched = np.zeros(nc, dtype=bool)
-        it = 0
-        delta = _DELTA0
-        res = np.abs(np.minimum(lam, s))
-        comp_res = np.zeros(nc)
-        np.maximum.at(comp_res, rc, res)
-        while True:
-            work = comp_res > tol
-            if not np.any(work) or it >= self.max_iter:
-                break
-            it += 1
-            touched |= work
-            row_work = work[rc]
-            eps = np.minimum(comp_res[rc], 1e-3)
-            bind = (lam <= eps) & (s > 0)
-            free = np.flatnonzero(row_work & ~bind)
-            held = np.flatnonzero(row_work & bind)
-            p = np.zeros(lay.n_rows)
-            if len(free):
-                p[free] = _spd_solve(C[free], delta, s[free])
-            p[held] = s[held]
-            lam, u, s, full = self._search(lay, C, CT, lam, u, s, p, free, held, work, u_nom, d,
-                                           delta)
-            # Levenberg-Marquardt rule for the proximal weight: smaller after full steps
-            delta = max(self.delta, delta / _LM_FACTOR) if full else min(1.0, _LM_FACTOR * delta)
-            res = np.abs(np.minimum(lam, s))
-            comp_res[:] = 0.0
-            np.maximum.at(comp_res, rc, res)
-            if float(np.max(lam, initial=0.0)) > _DIVERGED:
-                # the dual is unbounded below along a ray: the QP has no feasible point
-                return RawSolve(u=None, status="infeasible",
-                                solver_status=f"projected Newton: multipliers beyond {_DIVERGED:g} "
-                                "(dual unbounded: infeasible rows)", iterations=it,
-                                solve_time=time.perf_counter() - t0)
         kkt = float(np.max(comp_res, initial=0.0))
         self.last_kkt = kkt
         self.last_components = (nc, int(np.count_nonzero(touched)))
@@ -280,43 +230,3 @@ class ComponentNewtonBackend:
                 f"KKT residual {kkt:.2e} m/s")
         return RawSolve(u=u.reshape(n, 2).T.copy(), status=status, solver_status=note,
                         iterations=it, solve_time=time.perf_counter() - t0, kkt_residual=kkt)
-
-    def _search(self, lay: _Layout, C: sp.csr_matrix, CT: sp.csr_matrix, lam: FloatArray,
-                u: FloatArray, s: FloatArray, p: FloatArray, free: NDArray[np.int64],
-                held: NDArray[np.int64], work: NDArray[np.bool_], u_nom: FloatArray,
-                d: FloatArray, delta: float
-                ) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
-        """Armijo search along ``P(lam - alpha p)``, one step length per component.
-
-        Returns the new ``lam``, ``u``, slack and whether every component took its full step.
-        """
-        rc, vc, nc = lay.row_comp, lay.var_comp, lay.n_comp
-        alpha = np.where(work, 1.0, 0.0)
-        done = ~work
-        new_lam = lam.copy()
-        full_steps = True
-        for _ in range(_MAX_HALVINGS):
-            a_row = alpha[rc]
-            trial = np.where(done[rc], new_lam, np.maximum(lam - a_row * p, 0.0))
-            step = trial - lam
-            dv = CT @ step  # u changes by -dv
-            # D(lam + step) - D(lam) = s^T step + |C^T step|^2 / 2, plus the proximal term
-            # delta |step|^2 / 2 centred at lam, per component
-            change = (np.bincount(rc, weights=s * step + 0.5 * delta * step * step,
-                                  minlength=nc)
-                      + 0.5 * np.bincount(vc, weights=dv * dv, minlength=nc))
-            pred = np.zeros(lay.n_rows)
-            pred[free] = a_row[free] * s[free] * p[free]
-            pred[held] = s[held] * (lam[held] - trial[held])
-            predicted = np.bincount(rc, weights=pred, minlength=nc)
-            ok = ~done & (-change >= _ARMIJO * predicted)
-            new_lam = np.where(ok[rc], trial, new_lam)
-            done |= ok
-            if np.all(done):
-                break
-            full_steps = False
-            alpha = np.where(done, alpha, _BACKTRACK * alpha)
-        else:  # take the last (tiny) trial for components that never passed
-            new_lam = np.where(done[rc], new_lam, trial)
-        u_new = u_nom - CT @ new_lam
-        return new_lam, u_new, d - C @ u_new, full_steps
