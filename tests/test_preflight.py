@@ -112,6 +112,22 @@ def test_static_refusals_of_the_form_numbers(sub):
 
 
 @needs310
+def test_the_obstacles_drive_in_budget_is_checked(sub):
+    """obstacles' drive-in took 97-526 s (rps v2's random charger slots): its file declares
+    DURATION + 600 s, and the preflight refuses one that declares only DURATION + 240 s."""
+    from robotarium_agg.robotarium.experiment import DRIVE_IN_ESTIMATE, drive_in_budget
+
+    text, sc = render(SubmitOptions("obstacles"))
+    assert drive_in_budget("obstacles") == 600.0 and drive_in_budget("ring") == DRIVE_IN_ESTIMATE
+    assert f"ESTIMATED_DURATION = {sc.duration + 600.0}" in text
+    (sub / "experiment.py").write_text(text)
+    assert static_checks(sub, python=PY310)[0] == []
+    _set(sub, "ESTIMATED_DURATION", repr(sc.duration + DRIVE_IN_ESTIMATE))
+    reasons = static_checks(sub, python=PY310)[0]
+    assert any(r.startswith("UnderestimatedDuration") and "600" in r for r in reasons), reasons
+
+
+@needs310
 def test_static_refusal_of_unreachable_ics(sub):
     p = sub / "experiment.py"
     s = p.read_text()

@@ -14,7 +14,7 @@ The functions below are copied from the package's own source:
   robotarium_agg/robotarium/figure.py: MODE_COLORS, MODE_RING_RADIUS, _circle_xy, draw_scenario, LiveFigure
 
 Upload this file alone and tick it as "main". Form: number of robots N = 16, estimated
-duration ESTIMATED_DURATION = 360.0 s (DURATION plus 240 s for the drive-in).
+duration ESTIMATED_DURATION = 720.0 s (DURATION plus 600 s for the drive-in).
 Returned data: agg_meta.json and agg_chunk_*.npz, written every LOG_EVERY steps
 (`robotarium-agg returned DIR` gives metrics, plots and an animation). Local checks only:
 ROBOTARIUM_AGG_HEADLESS=1 (no figure, no real-time wait), ROBOTARIUM_AGG_DURATION=seconds.
@@ -32,7 +32,7 @@ import rps.robotarium as robotarium
 SCENARIO, METHOD, SEED = 'obstacles', 'signs', 0
 N = 16
 DURATION = 120.0  # controller time after the drive-in [s]
-ESTIMATED_DURATION = 360.0  # for the form: DURATION + drive-in budget [s]
+ESTIMATED_DURATION = 720.0  # for the form: DURATION + drive-in budget [s]
 TIME_STEP = 0.033  # [s]
 TARGET = np.array([0.95, 0.0])  # O [m]
 INITIAL_POSES = np.array([

@@ -44,10 +44,12 @@ from .platform import GTERNAL, TESTBED, check_distances, outside_arena
 from .scenarios import Scenario, check_reachable
 
 __all__ = [
+    "DRIVE_IN_BUDGETS",
     "DRIVE_IN_ESTIMATE",
     "LOG_FIELDS",
     "METHODS",
     "compute_metrics",
+    "drive_in_budget",
     "estimated_duration",
     "obstacle_records",
     "obstacle_segments",
@@ -60,8 +62,13 @@ FloatArray = NDArray[np.float64]
 #: Budget for v2's drive-in [s]: measured 32 s (N=5), 70 s (N=10), 91 s (N=20) on a 0.6 x 0.4 m
 #: grid (facts §1.3), 47-60 s for the ring's 20 robots and 159 s for path_markers' 12 (clustered
 #: in one corner, far from most charger slots; rps v2 2.1.0 headless, `robotarium-agg submit`);
-#: we budget 240 s for any N <= 20.
+#: we budget 240 s for any N <= 20, more for the scenarios of :data:`DRIVE_IN_BUDGETS`.
 DRIVE_IN_ESTIMATE = 240.0
+#: Scenarios whose drive-in needs a larger budget [s]. ``obstacles``: rps v2 draws the robots'
+#: start (charger) slots at random, and the 16 robots' drive-in to their places around the
+#: obstacle took 97-526 s from run to run (rps v2 2.1.0 headless, ``robotarium-agg preflight``
+#: and ``submit``); 600 s covers the slowest seen with about 14 % to spare (declared 720 s).
+DRIVE_IN_BUDGETS: dict[str, float] = {"obstacles": 600.0}
 #: Fields saved per step (RunLog and the bundle's .npy files).
 LOG_FIELDS = ("t", "poses", "mode", "nominal", "saturated", "sent", "intervened",
               "min_check_distance")
@@ -82,10 +89,16 @@ def _check_method(method: str, *, safety_net: bool = False) -> str:
     return method
 
 
+def drive_in_budget(scenario: str) -> float:
+    """The drive-in budget of the scenario named ``scenario`` [s] (:data:`DRIVE_IN_BUDGETS`,
+    else :data:`DRIVE_IN_ESTIMATE`)."""
+    return DRIVE_IN_BUDGETS.get(scenario, DRIVE_IN_ESTIMATE)
+
+
 def estimated_duration(scenario: Scenario, duration: float | None = None) -> float:
     """Controller time plus the drive-in budget [s]: what to declare on the testbed form."""
     d = scenario.duration if duration is None else float(duration)
-    return d + DRIVE_IN_ESTIMATE
+    return d + drive_in_budget(scenario.name)
 
 
 def obstacle_records(obstacles: ObstacleSet) -> list[dict[str, Any]]:

@@ -10,7 +10,8 @@ Static checks first (seconds, nothing simulated):
 * it compiles under **Python 3.10 itself** (the testbed venv's interpreter, not a heuristic);
 * ``N`` is 1..20 and matches ``INITIAL_POSES`` (3 x N), which the v2 drive-in can reach
   (:func:`~robotarium_agg.robotarium.scenarios.check_reachable`);
-* ``ESTIMATED_DURATION`` (the form's) is at least ``DURATION`` plus the drive-in budget and at
+* ``ESTIMATED_DURATION`` (the form's) is at least ``DURATION`` plus the drive-in budget of the
+  file's ``SCENARIO`` (:func:`~robotarium_agg.robotarium.experiment.drive_in_budget`) and at
   most 900 s.
 
 Then the run: the file alone, copied to a temporary folder, run headless
@@ -49,7 +50,7 @@ import numpy as np
 from ..core.errors import LogError, PreflightError
 from ..io.runlog import load_log, write_json
 from ..robotarium.commands import wheel_speeds
-from ..robotarium.experiment import DRIVE_IN_ESTIMATE, compute_metrics
+from ..robotarium.experiment import compute_metrics, drive_in_budget
 from ..robotarium.platform import GTERNAL, TESTBED
 from ..robotarium.scenarios import check_reachable
 from .libraries import testbed_libraries
@@ -225,9 +226,10 @@ def static_checks(path: str | os.PathLike[str], *, python: str | None = None
         reasons.append("MissingConstant: experiment.py must set ESTIMATED_DURATION "
                        "= <seconds declared on the form>")
     else:
-        if isinstance(dur, (int, float)) and est < dur + DRIVE_IN_ESTIMATE - 1e-9:
+        budget = drive_in_budget(str(consts.get("SCENARIO", "")))
+        if isinstance(dur, (int, float)) and est < dur + budget - 1e-9:
             reasons.append(f"UnderestimatedDuration: ESTIMATED_DURATION {est} s < DURATION "
-                           f"{dur} s + drive-in budget {DRIVE_IN_ESTIMATE:g} s")
+                           f"{dur} s + drive-in budget {budget:g} s")
         if est > MAX_DURATION:
             reasons.append(f"ExceededDuration: ESTIMATED_DURATION {est} s > "
                            f"{MAX_DURATION:.0f} s")
@@ -373,7 +375,8 @@ def _verdict(consts: dict[str, Any], run: dict[str, Any]) -> list[str]:
             and isinstance(full, (int, float)) and di * TIME_STEP + full > 1.5 * est):
         reasons.append(f"DriveInOverBudget: the drive-in took {di * TIME_STEP:.1f} s; with "
                        f"DURATION {full:g} s the run would take {di * TIME_STEP + full:.1f} s "
-                       f"> 1.5 x declared {est} s (budget {DRIVE_IN_ESTIMATE:g} s)")
+                       f"> 1.5 x declared {est} s (budget "
+                       f"{drive_in_budget(str(consts.get('SCENARIO', ''))):g} s)")
     for p in run.get("log_problems") or []:
         reasons.append(f"ReturnedData: {p}")
     if run.get("ours") is None:

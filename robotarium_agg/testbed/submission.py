@@ -41,7 +41,7 @@ import numpy as np
 from ..core.errors import OptionError, ValueRangeError
 from ..core.gains import PRESETS, Gains, preset
 from ..core.obstacles import ObstacleSet, arena_walls
-from ..robotarium.experiment import DRIVE_IN_ESTIMATE, obstacle_records
+from ..robotarium.experiment import drive_in_budget, estimated_duration, obstacle_records
 from ..robotarium.platform import ARENA, GTERNAL, TESTBED
 from ..robotarium.scenarios import SCENARIOS, Scenario, check_reachable, make_scenario
 from .extract import Extracted, extract
@@ -336,10 +336,11 @@ def build_scenario(o: SubmitOptions) -> Scenario:
     if not (np.isfinite(sc.duration) and sc.duration > 0):
         raise ValueRangeError(f"duration: expected a positive number of seconds, got "
                               f"{sc.duration}")
-    if sc.duration + DRIVE_IN_ESTIMATE > MAX_DURATION:
+    budget = drive_in_budget(sc.name)
+    if sc.duration + budget > MAX_DURATION:
         raise ValueRangeError(f"duration: expected controller time + drive-in budget "
-                              f"{DRIVE_IN_ESTIMATE:g} s <= {MAX_DURATION:g} s, got "
-                              f"{sc.duration:g} + {DRIVE_IN_ESTIMATE:g} s")
+                              f"{budget:g} s <= {MAX_DURATION:g} s, got "
+                              f"{sc.duration:g} + {budget:g} s")
     return sc
 
 
@@ -393,12 +394,12 @@ def render(o: SubmitOptions) -> tuple[str, Scenario]:
     obs = sc.obstacles
     world = ObstacleSet(tuple(obs) + arena_walls(*ARENA))
     ea, eb, eo = world.edge_arrays()
-    estimated = round(sc.duration + DRIVE_IN_ESTIMATE, 1)
+    estimated = round(estimated_duration(sc), 1)
     p = GTERNAL
     text = _TEMPLATE.substitute(
         scenario_name=sc.name, method_name=o.method, n=sc.n, duration=repr(float(sc.duration)),
         title=m.title, description=sc.description, version=__version__, command=o.command(),
-        origins=origins, estimated=repr(estimated), drive_in=f"{DRIVE_IN_ESTIMATE:g}",
+        origins=origins, estimated=repr(estimated), drive_in=f"{drive_in_budget(sc.name):g}",
         imports=import_block, scenario=repr(sc.name), method=repr(o.method), seed=repr(o.seed),
         time_step=repr(TIME_STEP), target=repr([float(v) for v in sc.target]),
         poses=_rows(sc.initial_poses), gains=_gains_literal(sc.gains),
@@ -427,9 +428,9 @@ def sha256(path: Path) -> str:
 def form(sc: Scenario, o: SubmitOptions) -> dict[str, Any]:
     """What the testbed's upload form asks for."""
     return {"number_of_robots": sc.n,
-            "estimated_duration_seconds": round(sc.duration + DRIVE_IN_ESTIMATE, 1),
+            "estimated_duration_seconds": round(estimated_duration(sc), 1),
             "controller_seconds": float(sc.duration),
-            "drive_in_budget_seconds": DRIVE_IN_ESTIMATE,
+            "drive_in_budget_seconds": drive_in_budget(sc.name),
             "files_to_upload": ["experiment.py"], "main_file": "experiment.py"}
 
 
