@@ -219,7 +219,8 @@ def test_generated_tight_loop_is_the_adapter_with_the_tight_law(scenario, n, dur
     o = SubmitOptions(scenario, n=n, seed=2, duration=duration, method="tight",
                       gains="ROBOTARIUM_GTERNAL")
     text, sc = render(o)
-    assert "tight_law(" in text and "near_range, near_half_angle = np.full(N, 0.25)" in text
+    assert "tight_law(" in text
+    assert f"near_range, near_half_angle = np.full(N, {TIGHT_GTERNAL.near_range!r})" in text
     rps = types.ModuleType("rps")
     rr = types.ModuleType("rps.robotarium")
     rr.Robotarium = _FakeRobotarium

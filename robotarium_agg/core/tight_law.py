@@ -183,9 +183,12 @@ class TightParams:
 #: lam = 2.1 > (4 - 0.36) / 1.75 = 2.08; d_b - d_phi = 0.25 m > 2 v_c dt for dt <= 0.2 s.
 TIGHT_PAPER_SCALE = TightParams(near_range=0.75, creep_speed=0.6)
 #: On the testbed gains (ROBOTARIUM_GTERNAL: d_phi 0.21, d_c 0.3 m, v_max 0.1 m/s, lam 0.14):
-#: v_c = v_max, so CAUTION never brakes and lam > 0 suffices; d_b - d_phi = 0.04 m > 2 v_c dt
-#: = 0.0066 m.
-TIGHT_GTERNAL = TightParams(near_range=0.25, creep_speed=0.1)
+#: v_c = v_max, so CAUTION never brakes and lam > 0 suffices; d_b - d_phi = 0.02 m > 2 v_c dt
+#: = 0.0066 m.  d_b = 0.23 m was chosen on tuning seeds 101-104 of the ring scenario (20 robots,
+#: 180 s, an Euler unicycle world without the drive-in, ``experiments/robotarium/tune_tight.py
+#: --near-range D``): inside R_th = 0.6 m at the end, mean 15.5 of 20 with d_b = 0.23 m (closest
+#: centres 0.224 m), 13.75 with 0.25 m (0.244 m).
+TIGHT_GTERNAL = TightParams(near_range=0.23, creep_speed=0.1)
 
 
 def caution_speed(t: float, t_e: FloatArray, v_e: FloatArray, lam: float | FloatArray,
