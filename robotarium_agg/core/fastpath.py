@@ -358,16 +358,18 @@ class FusedLaw:
         g = controller.gains
         n = controller.n
         self._v_max = g.v_max
-        self._neg_rate = -g.recovery_rate    # the reference's -np.asarray(rate)
-        self._lam, self._beta, self._k, self._kappa = g.lam, g.beta, g.k, g.kappa
+        # rows multiplied by t - t_switch: the reference's -np.asarray(rate) (eq. 20), lam (6)
+        self._rate_lam = np.stack([-g.recovery_rate, g.lam])
+        self._kappa_beta = np.stack([g.kappa, g.beta])     # times sgn(theta_dot): eqs. (2), (6)
+        self._k = g.k
         self._eq20 = controller.speed_recovery == "eq20"
         self._enter_ring = controller.enter_ring
         self._dt = np.empty(n)
-        self._e = np.empty(n)
-        self._free = np.empty((2, n))       # [v; u] of eqs. (20), (2)
-        self._engaged = np.empty((2, n))    # [v; u] of eq. (6)
-        # indexed by the mode: FREE = 0, ENGAGED = 1, HOME = 2 (v = u = 0)
-        self._choices = (self._free, self._engaged, np.zeros((2, n)))
+        self._e = np.empty((2, n))
+        #: [mode][v; u]: FREE (eqs. 20, 2), ENGAGED (eq. 6), HOME (zeros), numpy.choose's
+        #: choices indexed by the mode (FREE = 0, ENGAGED = 1, HOME = 2)
+        self._laws = np.zeros((3, 2, n))
+        self._choices = tuple(self._laws)
         self._sw = np.empty(n, dtype=bool)
 
     def step(self, meas: SignMeasurements, t: float) -> FloatArray:
@@ -388,24 +390,24 @@ class FusedLaw:
         ts, vs = s.t_switch, s.v_switch
         np.copyto(ts, t, where=sw)
         np.copyto(vs, s.v, where=sw)
-        fr, en, dt, e = self._free, self._engaged, self._dt, self._e
+        laws, dt, e = self._laws, self._dt, self._e
+        free, engaged = laws[0], laws[1]
         np.subtract(t, ts, out=dt)                          # t - t_e (t - t_f)
+        np.multiply(self._rate_lam, dt, out=e)              # [-rate (t - t_f); (t - t_e) lam]
         if self._eq20:                                     # eq. (20)
-            np.multiply(self._neg_rate, dt, out=e)
-            np.exp(e, out=e)
-            v_free = np.subtract(self._v_max, vs, out=fr[0])
-            np.multiply(v_free, e, out=v_free)
+            np.exp(e[0], out=e[0])
+            v_free = np.subtract(self._v_max, vs, out=free[0])
+            np.multiply(v_free, e[0], out=v_free)
             np.subtract(self._v_max, v_free, out=v_free)
         else:
-            fr[0] = authors_free_speed(s.v, self._v_max, elapsed)
-        np.multiply(dt, self._lam, out=e)                   # eq. (6)
-        np.subtract(vs, e, out=e)
-        np.maximum(e, 0.0, out=en[0])
-        std = meas.sgn_theta_dot
-        np.multiply(self._kappa, std, out=fr[1])            # eq. (2)
-        np.multiply(self._beta, std, out=e)                 # eq. (6)
+            free[0] = authors_free_speed(s.v, self._v_max, elapsed)
+        np.subtract(vs, e[1], out=e[1])                     # eq. (6)
+        np.maximum(e[1], 0.0, out=engaged[0])
+        # [kappa sgn(theta_dot) (eq. 2); beta sgn(theta_dot)], then minus k sgn(delta) (eq. 6)
+        u = laws[:2, 1]
+        np.multiply(self._kappa_beta, meas.sgn_theta_dot, out=u)
         np.multiply(self._k, meas.sgn_delta, out=dt)
-        np.subtract(e, dt, out=en[1])
+        np.subtract(engaged[1], dt, out=engaged[1])
         cmd = np.choose(mode, self._choices)
         s.mode = mode
         s.v = cmd[0].copy()

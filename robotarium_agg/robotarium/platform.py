@@ -182,7 +182,12 @@ def check_points(poses: FloatArray, platform: Platform = GTERNAL) -> FloatArray:
     """
     p = np.asarray(poses, dtype=np.float64)
     th = p[..., 2, :]
-    return p[..., :2, :] + platform.collision_offset * np.stack([np.cos(th), np.sin(th)], axis=-2)  # type: ignore[no-any-return]
+    # p[:2] + offset * [cos; sin], computed in one buffer (no np.stack)
+    pts = np.empty((*p.shape[:-2], 2, p.shape[-1]))
+    np.cos(th, out=pts[..., 0, :])
+    np.sin(th, out=pts[..., 1, :])
+    np.multiply(platform.collision_offset, pts, out=pts)
+    return np.add(p[..., :2, :], pts, out=pts)  # type: ignore[no-any-return]
 
 
 def check_distances(poses: FloatArray, platform: Platform = GTERNAL) -> FloatArray:
@@ -200,7 +205,8 @@ def check_distances(poses: FloatArray, platform: Platform = GTERNAL) -> FloatArr
     """
     pts = check_points(poses, platform)
     i, j = _pair_indices(pts.shape[-1])
-    return np.hypot(pts[..., 0, i] - pts[..., 0, j], pts[..., 1, i] - pts[..., 1, j])  # type: ignore[no-any-return]
+    d = pts[..., i] - pts[..., j]
+    return np.hypot(d[..., 0, :], d[..., 1, :])  # type: ignore[no-any-return]
 
 
 @functools.lru_cache(maxsize=8)
