@@ -16,6 +16,7 @@ numpy and scipy only.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +53,9 @@ class NeighbourList:
         self._x0: FloatArray | None = None
         self._i: IntArray = np.zeros(0, dtype=np.int64)
         self._j: IntArray = np.zeros(0, dtype=np.int64)
+        #: constants of the sensor model the cone kernel derives (its own cache, see
+        #: ``robotarium_agg.core.sensing._listed_constants``)
+        self.model_cache: tuple[Any, ...] | None = None
 
     def pairs(self, xy: FloatArray) -> tuple[IntArray, IntArray, float]:
         """The listed pairs for positions ``xy`` (2, N) in m, and a distance bound in m.

@@ -579,6 +579,21 @@ def _closest(src: NDArray[np.int64], dst: NDArray[np.int64], d: FloatArray, dist
     return cand & (dst == lowest[src])
 
 
+def _listed_constants(d_c: FloatArray, delta_c: FloatArray,
+                      neighbours: NeighbourList) -> tuple[float, bool, FloatArray]:
+    """``max(d_c)`` [m], whether ``d_c`` is uniform, ``cos(delta_c + tol)`` (N,): computed once
+    per model and kept on ``neighbours`` while the model's arrays are read-only (a
+    :class:`PreparedSensor`'s are), the same values as computing them per call."""
+    c = neighbours.model_cache
+    if c is not None and c[0] is d_c and c[1] is delta_c:
+        return c[2], c[3], c[4]
+    d_c_max = float(d_c.max())
+    out = (d_c_max, bool(d_c.min() == d_c_max), np.cos(delta_c + _EDGE_TOL))
+    if not (d_c.flags.writeable or delta_c.flags.writeable):
+        neighbours.model_cache = (d_c, delta_c, *out)
+    return out
+
+
 def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
                           delta_c: FloatArray, neighbours: NeighbourList, *,
                           min_pair: bool = False) -> _NearestResult:
@@ -597,8 +612,7 @@ def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
         return idx, dist, bear, (math.inf if min_pair else math.nan)
     i, j, bound = neighbours.pairs(xy)
     x, y = xy[0], xy[1]
-    d_c_max = float(d_c.max())
-    uniform = bool(d_c.min() == d_c_max)
+    d_c_max, uniform, cos_edge = _listed_constants(d_c, delta_c, neighbours)
     mp = math.nan
     d1 = dx1 = dy1 = np.zeros(0)
     if len(i):
@@ -620,7 +634,6 @@ def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
         return idx, dist, bear, mp
     i, j, d1, dx1, dy1 = i[near], j[near], d1[near], dx1[near], dy1[near]
     ca, sa = np.cos(alpha), np.sin(alpha)
-    cos_edge = np.cos(delta_c + _EDGE_TOL)
     parts = []
     for src, dst, ddx, ddy in ((i, j, dx1, dy1), (j, i, 0.0 - dx1, 0.0 - dy1)):
         # 0.0 - dx is the reverse difference x_i - x_j bit for bit, signed zero included
