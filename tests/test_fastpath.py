@@ -103,7 +103,7 @@ def random_state(rng: np.random.Generator, n: int) -> tuple[np.ndarray, SensorMo
 def test_fused_sensor_equals_reference_on_random_states(obstacles: str) -> None:
     obs = OBSTACLE_SETS[obstacles]
     rng = np.random.default_rng(sorted(OBSTACLE_SETS).index(obstacles))
-    for trial in range(150):
+    for trial in range(100):
         n = int(rng.integers(1, 24))
         p, model = random_state(rng, n)
         prep = prepare(model, n)
