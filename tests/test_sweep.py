@@ -195,3 +195,52 @@ def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
             proc.kill()
     rows = load_results(path)
     assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["seed"] == "1"
+
+
+_SIGTERM_SCRIPT = r"""
+import signal, sys, time
+from robotarium_agg import cli
+from robotarium_agg.studies import sweep
+signal.signal(signal.SIGTERM, cli._terminated)   # as robotarium-agg installs it
+real = sweep.run_one
+def run_one(r):
+    if r.seed != 1 or r.method != "sign_only":
+        time.sleep(600)
+    return real(r)
+sweep.run_one = run_one
+cfg = sweep.SweepConfig.from_dict({"seeds": [1, 2, 3], "sizes": [10], "methods": ["sign_only"],
+    "base": %r})
+try:
+    sweep.run_sweep(cfg, sys.argv[1], executor="process", max_workers=2)
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="process groups")
+def test_sigterm_to_the_whole_group_stops_quietly_and_keeps_finished_rows(tmp_path):
+    """``pkill -f`` / a job scheduler signals the parent and the forked workers alike: the
+    workers end without a traceback (they do not inherit the CLI's KeyboardInterrupt handler),
+    the parent exits 130 and the finished row stays."""
+    import os
+    import signal
+    import subprocess
+    import time
+    path = tmp_path / "term.csv"
+    proc = subprocess.Popen([sys.executable, "-c", _SIGTERM_SCRIPT % (BASE,), str(path)],
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(load_results(path)) < 1:
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.2)
+        time.sleep(0.5)  # the two sleeping runs are in the workers now
+        os.killpg(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "Traceback" not in err, err
+    rows = load_results(path)
+    assert len(rows) == 1 and rows[0]["status"] == "ok"

@@ -289,8 +289,11 @@ def _serial(runs: Sequence[Any], fn: Callable[[Any], dict[str, str]] = run_one
 
 
 def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers)."""
+    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers), and SIGTERM
+    ends a worker quietly (the default action), not through the CLI's KeyboardInterrupt handler
+    that a forked worker inherits (``pkill -f`` signals the workers too)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def process_results(fn: Callable[[Any], T], items: Iterable[Any],
