@@ -101,3 +101,17 @@ def test_neighbour_skin_is_validated():
     poses[0, 1] = 5.0
     with pytest.raises(ValueRangeError, match="neighbour_skin"):
         SwarmSim(G, poses, neighbour_skin=-1.0)
+
+
+@pytest.mark.parametrize("turns", [0.0, 1.0, 40.0])
+def test_listed_kernel_bit_identical_with_unwrapped_headings(turns):
+    """Headings on the cone's edges (a grid of positions, headings at multiples of 45 deg),
+    with and without whole turns added, against the k-d tree kernel."""
+    rng = np.random.default_rng(9)
+    n = 300
+    xy = np.round(rng.uniform(0.0, 20.0, (2, n)) * 4) / 4        # a grid: offsets at 45 deg
+    alpha = np.round(rng.uniform(-math.pi, math.pi, n) / (math.pi / 4)) * (math.pi / 4)
+    alpha = alpha + 2 * math.pi * turns
+    for delta in (math.pi / 4, math.pi / 2, math.radians(85.0)):
+        d_c, delta_c = np.full(n, 2.5), np.full(n, delta)
+        _assert_same(*_both(xy, alpha, d_c, delta_c, NeighbourList(2.5, 1.0)))
