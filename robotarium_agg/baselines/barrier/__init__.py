@@ -49,6 +49,10 @@ Modules
 ``osqp_solver``, ``active_set``, ``components``, ``cvxpy_solver``
     The back ends (OSQP with warm start; the exact active-set method; projected Newton on the
     dual per connected component, centralized or decentralized; the cvxpy check).
+``dual_newton``
+    The projected Newton iteration itself (numpy only), and :class:`~.dual_newton.DenseBarrier`,
+    rps v2's ``create_si_barrier_certificate_with_boundary`` QP solved exactly with numpy (the
+    barrier submission carries it).
 ``scenes``
     The dense mutual-approach scene of the benchmarks and tests.
 ``results``
