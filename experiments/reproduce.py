@@ -1,7 +1,7 @@
 """Rebuild the measured tables of README.md and docs/ from the configs and seeds.
 
     python experiments/reproduce.py --quick     # a few CPU-minutes: the cheap tables
-    python experiments/reproduce.py --full      # hours: every table, paper scale
+    python experiments/reproduce.py --full      # ~30 CPU-minutes: every table, paper scale
     python experiments/reproduce.py --quick --only gains,information
 
 Each table is written to ``docs/generated/<name>.md`` with the command, configs and seeds that
@@ -187,11 +187,11 @@ TABLES = (
     Table("spawn_jam", "experiments/paper/fig4_stability.json", False, spawn_jam, "~10 s"),
     Table("scenarios", "robotarium_agg/robotarium/scenarios.py", False, scenarios,
           "~30 s (seed 0), ~2.5 min (--full, seeds 0-4)"),
-    Table("fig4", "docs/paper-results.md", True, fig4, "~15 min"),
-    Table("fig7", "docs/comparison.md", True, fig7, "~20 min"),
-    Table("fig7_dt005", "docs/comparison.md", True, fig7_dt005, "~15 min"),
-    Table("fig7_dt002_trial", "docs/comparison.md", True, fig7_dt002_trial, "~35 min"),
-    Table("enter_ring", "docs/paper-results.md", True, enter_ring, "~1 h"),
+    Table("fig4", "docs/paper-results.md", True, fig4, "~25 s CPU (17 Dec 2026)"),
+    Table("fig7", "docs/comparison.md", True, fig7, "~12 min CPU (713 s, 17 Dec 2026)"),
+    Table("fig7_dt005", "docs/comparison.md", True, fig7_dt005, "~4 min CPU (229 s)"),
+    Table("fig7_dt002_trial", "docs/comparison.md", True, fig7_dt002_trial, "~10 min CPU (566 s)"),
+    Table("enter_ring", "docs/paper-results.md", True, enter_ring, "~1.5 min CPU (90 s)"),
 )
 
 
@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="reproduce", description=__doc__.splitlines()[0])
     mode = ap.add_mutually_exclusive_group(required=True)
     mode.add_argument("--quick", action="store_true", help="only the cheap tables")
-    mode.add_argument("--full", action="store_true", help="every table (hours)")
+    mode.add_argument("--full", action="store_true", help="every table (~30 CPU-minutes)")
     ap.add_argument("--only", default="", help="comma-separated table names")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "generated")
     args = ap.parse_args(argv)
