@@ -15,7 +15,8 @@ the file's 90 s). At every step both solvers get the same ``(dxi, points)``: the
 arena, with the cvxopt options rps sets on import (reltol = feastol = 1e-2, 50 iterations), as a
 user runs it; the order of the two calls alternates from step to step. Printed: per-step time
 (median, p99, max, ms) of each and the ratio of medians, measured in the same run, and the load
-average before and after.
+average before and after. Both use OpenBLAS (numpy's, cvxopt's): on a loaded machine
+``OPENBLAS_NUM_THREADS=1`` makes both faster (printed with the results).
 
 Accuracy, on every ``--check-every``-th state after the timing (and on ``--random`` random
 states: N in 2..20 robots at least 0.185 m apart in the arena, Gaussian nominal of 0.1 m/s):
@@ -173,12 +174,14 @@ def main() -> int:
            "ours_failures": tr["failures"], "trajectory_max_kkt": float(np.max(tr["kkt"])),
            "trajectory_accuracy": traj_acc, "random_accuracy": rnd_acc,
            "load_before": [round(v, 2) for v in load0], "load_after": [round(v, 2) for v in load1],
-           "python": platform.python_version(), "numpy": np.__version__}
+           "python": platform.python_version(), "numpy": np.__version__,
+           "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "unset")}
     if a.json:
         print(json.dumps(res))
         return 0
     print(f"python {res['python']}, numpy {res['numpy']}, {platform.machine()}, "
-          f"{os.cpu_count()} cpus; load average before {res['load_before']}")
+          f"{os.cpu_count()} cpus, OPENBLAS_NUM_THREADS {res['OPENBLAS_NUM_THREADS']}; load "
+          f"average before {res['load_before']}")
     print(f"ring scenario, N = {res['n']}, {a.steps} steps (drive-in skipped), per step [ms]:")
     print(f"{'solver':42s} {'median':>8s} {'p99':>8s} {'max':>8s}")
     for label, s in (("ours: DenseBarrier (numpy, exact, warm)", res["ours_ms"]),
