@@ -329,7 +329,7 @@ def test_heterogeneous_swarm_requires_the_swarms_v_bar() -> None:
 
 
 def test_authors_speed_recovery_hand_values():
-    """The authors' code: v <- 0.2 v + 0.8 v_bar once per 0.05 s step (issue 12)."""
+    """The authors' code: v <- 0.2 v + 0.8 v_bar once per 0.05 s step."""
     from robotarium_agg.core.controller import authors_free_speed
     assert authors_free_speed(np.array([0.0]), 2.0, 0.05)[0] == pytest.approx(1.6)
     assert authors_free_speed(np.array([0.0]), 2.0, 0.10)[0] == pytest.approx(1.92)

@@ -1,4 +1,4 @@
-"""Library edge cases (issue 10, point 4): each is handled or refused with a clear message."""
+"""Library edge cases: each is handled or refused with a clear message."""
 
 from __future__ import annotations
 

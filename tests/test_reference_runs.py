@@ -1,7 +1,7 @@
 """The same seed gives the same run, across refactors: every recorded array, bit for bit.
 
 ``tests/reference/runs.npz`` was recorded by ``tests/reference/record.py`` with the code before
-the layout change of issue 8 (open-plane simulator, the adapter on a plane world, the four
+the package's layout change (open-plane simulator, the adapter on a plane world, the four
 Fig. 7 methods, and the Robotarium experiment under rps v1).  Re-record only on purpose.
 """
 

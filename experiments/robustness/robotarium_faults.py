@@ -1,4 +1,4 @@
-"""Issue 13, parts 2 and 4: fault runs and ToF-vs-pose sensing in the rps v2 simulator, N = 20.
+"""Fault runs and ToF-vs-pose sensing in the rps v2 simulator, N = 20.
 
 Run with the testbed venv (Python 3.10, rps 2.1.0), the package on the path::
 

@@ -1,4 +1,4 @@
-"""Gauci et al.'s aggregation without computation (IJRR 2014), the fifth baseline (issue 12).
+"""Gauci et al.'s aggregation without computation (IJRR 2014), the fifth baseline.
 
 Gauci, Chen, Li, Dodd, Groß, "Self-organized aggregation without computation", IJRR 33(8),
 2014: each e-puck has one binary line-of-sight sensor ``I`` ("is there a robot in my line of

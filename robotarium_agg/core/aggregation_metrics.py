@@ -1,4 +1,4 @@
-"""Aggregation quality metrics used across the swarm-robotics literature (issue 12).
+"""Aggregation quality metrics used across the swarm-robotics literature.
 
 All functions are pure (numpy/scipy only, Python 3.10), take positions as a (2, N) array in m and
 are shared by the compactness study, the robustness study and the Robotarium path.

@@ -1,4 +1,4 @@
-"""Fault and noise models for the sign-only swarm, one place, seeded (issue 13).
+"""Fault and noise models for the sign-only swarm, one place, seeded.
 
 Every model is a small frozen dataclass with validated parameters (a bad one raises
 :class:`~robotarium_agg.core.errors.ValueRangeError` naming it).  A model is *applied* to a run

@@ -1,4 +1,4 @@
-"""Fault runs and the ToF sensing mode in the Robotarium simulator (issue 13, parts 2 and 4).
+"""Fault runs and the ToF sensing mode in the Robotarium simulator.
 
 One run: the ``ring`` scenario (20 robots around the arena edge, target at the centre, the
 testbed gains ``ROBOTARIUM_GTERNAL`` with ``R_th = 0.7`` m, robots may enter the ring) in the

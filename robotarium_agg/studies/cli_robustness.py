@@ -20,7 +20,7 @@ METHOD_NAMES = ("paper", "ours")
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """The ``study robustness`` parser."""
     p = subparsers.add_parser(
-        "robustness", help="fault and noise breaking points (issue 13)",
+        "robustness", help="fault and noise breaking points",
         description="Fault kind x level x method x N x seed on the open plane: results.csv, "
                     "breaking_points.md and curves in --out (resumed if it has results.csv).")
     size = p.add_mutually_exclusive_group(required=True)

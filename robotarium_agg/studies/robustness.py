@@ -1,4 +1,4 @@
-"""Robustness study (issue 13): fault kind x level x method x N x seed -> one CSV, curves, breaking points.
+"""Robustness study: fault kind x level x method x N x seed -> one CSV, curves, breaking points.
 
 Every run is the paper's open-plane setting of Fig. 4/7: Table I simulation gains, the
 :class:`~robotarium_agg.studies.comparison.SpawnSpec` half-annulus 60-100 m from O (the initial

@@ -1,4 +1,4 @@
-"""Runs recorded before the layout change (issue 8), replayed by ``tests/test_reference_runs.py``.
+"""Runs recorded before the package's layout change, replayed by ``tests/test_reference_runs.py``.
 
 Each case returns a dict of arrays; ``record.py`` saved them to ``runs.npz`` with the code as it
 was, and the test asserts the current code reproduces every array bit for bit.
