@@ -156,8 +156,11 @@ def test_changed_duration_or_dt_is_not_resumed_from_old_rows(serial_table, tmp_p
 
 
 _SIGINT_SCRIPT = r"""
-import sys, time
+import signal, sys, time
+from robotarium_agg import cli
 from robotarium_agg.studies import sweep
+if "--cli-sigterm" in sys.argv:
+    signal.signal(signal.SIGTERM, cli._terminated)   # as robotarium-agg installs it
 real = sweep.run_one
 def run_one(r):          # the first run is real and quick; every other one would take 10 min
     if r.seed != 1 or r.method != "sign_only":
@@ -197,26 +200,6 @@ def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
     assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["seed"] == "1"
 
 
-_SIGTERM_SCRIPT = r"""
-import signal, sys, time
-from robotarium_agg import cli
-from robotarium_agg.studies import sweep
-signal.signal(signal.SIGTERM, cli._terminated)   # as robotarium-agg installs it
-real = sweep.run_one
-def run_one(r):
-    if r.seed != 1 or r.method != "sign_only":
-        time.sleep(600)
-    return real(r)
-sweep.run_one = run_one
-cfg = sweep.SweepConfig.from_dict({"seeds": [1, 2, 3], "sizes": [10], "methods": ["sign_only"],
-    "base": %r})
-try:
-    sweep.run_sweep(cfg, sys.argv[1], executor="process", max_workers=2)
-except KeyboardInterrupt:
-    sys.exit(130)
-"""
-
-
 @pytest.mark.skipif(sys.platform == "win32", reason="process groups")
 def test_sigterm_to_the_whole_group_stops_quietly_and_keeps_finished_rows(tmp_path):
     """``pkill -f`` / a job scheduler signals the parent and the forked workers alike: the
@@ -227,8 +210,9 @@ def test_sigterm_to_the_whole_group_stops_quietly_and_keeps_finished_rows(tmp_pa
     import subprocess
     import time
     path = tmp_path / "term.csv"
-    proc = subprocess.Popen([sys.executable, "-c", _SIGTERM_SCRIPT % (BASE,), str(path)],
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path),
+                             "--cli-sigterm"], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while len(load_results(path)) < 1:
