@@ -3,7 +3,7 @@
 Runs in the testbed venv (Python 3.10, the testbed's pins, rps 2.1.0), with the submission file
 alone (it is self-contained; the package need not be installed there)::
 
-    /work/venv-testbed/bin/python bench/bench_submission_barrier.py [hardware/ring_barrier]
+    .venv-testbed/bin/python bench/bench_submission_barrier.py [hardware/ring_barrier]
         [--steps 2727] [--check-every 10] [--random 0] [--json]
 
 The states are the ring scenario's: rps v2's ``Robotarium`` (headless, no real-time wait, the

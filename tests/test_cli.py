@@ -1,4 +1,4 @@
-"""The command line's conventions (robotarium_agg/cli.py, /work/notes/cli.md).
+"""The command line's conventions (robotarium_agg/cli.py, docs/cli.md).
 
 One line per user error naming the argument, the expectation and the given value; exit codes
 0 clean / 1 refused or unclean / 2 usage / 130 interrupt; the same option names everywhere;

@@ -2,7 +2,7 @@
 
 Run with the testbed venv (Python 3.10, rps 2.1.0), the package on the path::
 
-    PYTHONPATH=. MPLBACKEND=Agg nice -n 15 /work/venv-testbed/bin/python \\
+    PYTHONPATH=. MPLBACKEND=Agg nice -n 15 .venv-testbed/bin/python \\
         experiments/robustness/robotarium_faults.py --out OUT [--seeds 3] [--duration 60]
 
 Writes ``OUT/rps_results.csv`` (one row per fault x level x sensing x seed; resumable: rows

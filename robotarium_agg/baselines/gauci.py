@@ -8,7 +8,7 @@ controller of their grid search over ``[-1, 1]^4`` is (normalised wheel speeds)
     I = 0:  (v_l, v_r) = (-0.7, -1.0)    backwards along a clockwise circle
     I = 1:  (v_l, v_r) = ( 1.0, -1.0)    clockwise rotation on the spot
 
-(the tuple as corroborated in /work/notes/gauci.md §1.1: it reproduces exactly the constants
+(the tuple as corroborated in docs/gauci-notes.md §1.1: it reproduces exactly the constants
 R = 14.45 cm, omega_0 = -0.75 rad/s, omega_1 = -5.02 rad/s of Daymude et al.'s simulator; we
 did not read it in the IJRR text itself, so we did not re-run their search).
 

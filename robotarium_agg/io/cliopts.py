@@ -1,6 +1,6 @@
 """The options every ``robotarium-agg`` subcommand shares, defined once.
 
-A subcommand module (see :mod:`robotarium_agg.cli` and ``/work/notes/cli.md``) calls::
+A subcommand module (see :mod:`robotarium_agg.cli` and ``docs/cli.md``) calls::
 
     def add_parser(subparsers):
         p = subparsers.add_parser("run", help="...")
