@@ -221,19 +221,7 @@ def test_generated_tight_loop_is_the_adapter_with_the_tight_law(scenario, n, dur
     text, sc = render(o)
     assert "tight_law(" in text
     assert f"near_range, near_half_angle = np.full(N, {TIGHT_GTERNAL.near_range!r})" in text
-    rps = types.ModuleType("rps")
-    rr = types.ModuleType("rps.robotarium")
-    rr.Robotarium = _FakeRobotarium
-    monkeypatch.setitem(sys.modules, "rps", rps)
-    monkeypatch.setitem(sys.modules, "rps.robotarium", rr)
-    monkeypatch.setenv("ROBOTARIUM_AGG_HEADLESS", "1")
-    monkeypatch.chdir(tmp_path)
-    ns: dict = {"__name__": "submission"}
-    exec(compile(text, "experiment.py", "exec"), ns)
-    ns["main"]()
-    from robotarium_agg.io.runlog import load_log
-    lg = load_log(tmp_path, prefix="agg_")
-    assert lg.problems == [] and lg.meta["completed"] is True
+    ns, lg, _ = _run_with_fake_rps(text, tmp_path, monkeypatch)
 
     assert sc.gains == ROBOTARIUM_GTERNAL
     world = _FakeRobotarium(initial_conditions=ns["INITIAL_POSES"])

@@ -1,4 +1,4 @@
-"""A tighter sign-only aggregation law (ours, issue 12): brake in two stages, creep, stop close.
+"""A tighter sign-only aggregation law (ours): brake in two stages, creep, stop close.
 
 The paper's engaged agents (eq. 6) brake to ``v = 0`` as soon as anything enters the cone at
 ``d_c`` and then spin in place, so they rest about ``d_c - v^2 / (2 lam)`` (1.5-2 m at paper

@@ -1,4 +1,4 @@
-"""The compactness study (issue 12): seven aggregation methods, N from 10 to 10 000, many seeds.
+"""The compactness study: seven aggregation methods, N from 10 to 10 000, many seeds.
 
 One command::
 
