@@ -89,3 +89,40 @@ def test_breaking_points_against_hand_values() -> None:
     assert bp["first_collision_at"] == 0.2 and bp["degrades_at"] == 0.2 and bp["seeds"] == 10
     (g,) = goals(rows)
     assert g["goal"].startswith("success") and g["met"]
+
+
+def test_curves_keep_one_colour_per_method_and_a_legend_of_all(tmp_path, monkeypatch) -> None:
+    """A panel where only the second method ran must not recolour it with the first's colour,
+    and the legend lists every method (it used to come from the first panel only)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from robotarium_agg.studies.robustness import plot_curves
+
+    def row(fault, level, method, seed):
+        return {"fault": fault, "level": str(level), "method": method, "n": "20",
+                "seed": str(seed), "status": "ok", "success": "1", "collisions": "0",
+                "compactness_ratio": str(2.0 + level + (method == "paper")), "t90_s": "30.0",
+                "largest_cluster_fraction": "1.0"}
+
+    rows = [row("none", 0.0, m, s) for m in ("ours", "paper") for s in (0, 1)]
+    rows += [row("flip_theta_dot", lv, "paper", s) for lv in (0.1, 0.2) for s in (0, 1)]
+    rows += [row("dead", lv, m, s) for lv in (0.1, 0.2) for m in ("ours", "paper")
+             for s in (0, 1)]
+    figs = []
+    real = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self),
+                                                                  real(self, *a, **k)))
+    paths = plot_curves(rows, tmp_path)
+    assert paths and all(p.exists() for p in paths)
+    for fig in figs:
+        colours: dict[str, set] = {}
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                if not line.get_label().startswith("_"):
+                    colours.setdefault(line.get_label(), set()).add(line.get_color())
+        assert set(colours) == {"ours", "paper"}
+        assert all(len(c) == 1 for c in colours.values()), colours
+        assert colours["ours"] != colours["paper"]
+        assert sorted(t.get_text() for t in fig.legends[0].get_texts()) == ["ours", "paper"]

@@ -394,8 +394,9 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                                       for rs in pts.values()])
                         lo, mid, hi = q[:, 0], q[:, 1], q[:, 2]
                     x = np.arange(len(lv))
-                    (line,) = ax.plot(x, mid, marker="o", label=m)
-                    ax.fill_between(x, lo, hi, alpha=0.25, color=line.get_color())
+                    colour = f"C{methods.index(m) % 10}"  # one colour per method, every panel
+                    ax.plot(x, mid, marker="o", label=m, color=colour)
+                    ax.fill_between(x, lo, hi, alpha=0.25, color=colour)
                     ax.set_xticks(x, [f"{v:g}" for v in lv], fontsize=7)
                 if col in ("success", "collided", "largest_cluster_fraction"):
                     if col != "collided":
@@ -408,13 +409,16 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                 ax.set_ylabel(label, fontsize=8)
             for ax in list(axes.flat)[len(faults):]:
                 ax.set_visible(False)
-            handles, labels = axes.flat[0].get_legend_handles_labels()
+            legend: dict[str, Any] = {}  # every method drawn in any panel, once
+            for ax in axes.flat:
+                for h, lab in zip(*ax.get_legend_handles_labels()):
+                    legend.setdefault(lab, h)
             band_note = ("rate, Wilson 95 % band" if col in ("success", "collided")
                          else "median, quartile band")
             fig.suptitle(f"{label} vs fault level, N = {n} ({band_note}; level axis not to scale)",
                          fontsize=11)
-            fig.legend(handles, labels, loc="upper right", fontsize=9)
-            fig.tight_layout(rect=(0, 0, 0.97, 0.96))
+            fig.legend(list(legend.values()), list(legend), loc="upper right", fontsize=9)
+            fig.tight_layout(rect=(0, 0, 0.9, 0.96))
             p = Path(out_dir) / f"robustness_{col}_n{n}.png"
             fig.savefig(p, dpi=90)
             plt.close(fig)
