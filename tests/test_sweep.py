@@ -228,3 +228,25 @@ def test_sigterm_to_the_whole_group_stops_quietly_and_keeps_finished_rows(tmp_pa
     assert "Traceback" not in err, err
     rows = load_results(path)
     assert len(rows) == 1 and rows[0]["status"] == "ok"
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_interrupts_are_taken_only_at_the_pool_loop_safe_points():
+    """Inside the pool loop, Ctrl-C sets a flag (no KeyboardInterrupt inside concurrent.futures'
+    locks, which could leave a lock held and hang the exit); check() raises it; the previous
+    handler is restored; an ignored SIGTERM stays ignored."""
+    import os
+    import signal
+
+    from robotarium_agg.studies.sweep import _DeferredInterrupts
+    old_term = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        with _DeferredInterrupts() as d:
+            os.kill(os.getpid(), signal.SIGINT)   # would raise here without the deferral
+            assert d.signum == signal.SIGINT
+            with pytest.raises(KeyboardInterrupt):
+                d.check()
+            assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, old_term)

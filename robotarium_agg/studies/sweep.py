@@ -33,6 +33,7 @@ import json
 import math
 import os
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -296,32 +297,73 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+class _DeferredInterrupts:
+    """While active (main thread only), SIGINT and a Python-handled SIGTERM set a flag instead of
+    raising ``KeyboardInterrupt`` wherever the main thread happens to be; :meth:`check` raises it
+    at a safe point. An interrupt raised inside concurrent.futures' own lock handling can leave a
+    future's lock held, and the pool's manager thread then blocks on it, so that the process
+    hangs at exit instead of stopping. Signals that are ignored or have the default action stay
+    as they are."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _DeferredInterrupts:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old = signal.getsignal(sig)
+                if callable(old):
+                    self._old[sig] = old
+                    signal.signal(sig, self._note)
+        return self
+
+    def _note(self, signum: int, frame: Any) -> None:
+        self.signum = signum
+
+    def check(self) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt(f"signal {self.signum}")
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
 def process_results(fn: Callable[[Any], T], items: Iterable[Any],
-                    max_workers: int | None) -> Iterator[T]:
+                    max_workers: int | None, poll: float = 0.2) -> Iterator[T]:
     """``fn(item)`` for every item on a local process pool, yielded as each finishes. When the
     consumer stops early (an interrupt, an error) the queued items are cancelled and the running
     workers terminated at once, rather than waited for: what finished is already yielded, and
-    the in-flight work is redone on resume."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    the in-flight work is redone on resume. An interrupt is taken within ``poll`` seconds [s],
+    at a point outside the pool's locks (:class:`_DeferredInterrupts`)."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     ex = ProcessPoolExecutor(max_workers=max_workers, initializer=_ignore_sigint)
     futs = [ex.submit(fn, item) for item in items]
     finished = False
-    try:
-        for f in as_completed(futs):
-            yield f.result()
-        finished = True
-    finally:
-        if finished:
-            ex.shutdown(wait=True)
-        else:
-            for f in futs:
-                f.cancel()
-            procs = list(getattr(ex, "_processes", {}).values())
-            for p in procs:
-                p.terminate()
-            ex.shutdown(wait=False, cancel_futures=True)
-            for p in procs:
-                p.join(timeout=2.0)
+    with _DeferredInterrupts() as interrupts:
+        try:
+            order = {f: i for i, f in enumerate(futs)}
+            pending = set(futs)
+            while pending:
+                done, pending = wait(pending, timeout=poll, return_when=FIRST_COMPLETED)
+                for f in sorted(done, key=order.__getitem__):  # ties in submission order
+                    interrupts.check()
+                    yield f.result()
+                interrupts.check()
+            finished = True
+        finally:
+            if finished:
+                ex.shutdown(wait=True)
+            else:
+                for f in futs:
+                    f.cancel()
+                procs = list(getattr(ex, "_processes", {}).values())
+                for p in procs:
+                    p.terminate()
+                ex.shutdown(wait=False, cancel_futures=True)
+                for p in procs:
+                    p.join(timeout=2.0)
 
 
 def _process(runs: Sequence[Any], max_workers: int | None,
