@@ -1,6 +1,6 @@
 """Robotarium submission: ring, tight (20 robots, 180.0 s after the drive-in).
 
-The tight sign-only law (ours, issue 12; robotarium_agg/core/tight_law.py):
+The tight sign-only law (ours; robotarium_agg/core/tight_law.py):
 the paper's measurements plus a near cone (d_b, pi/2); brake to a creep, stop at
 d_b; inside R_th robots creep at v_c and never stop (ENTER_RING is not used).
 20 robots around the arena edge aggregate at the centre (target ring 0.6 m, robots stop at its edge)

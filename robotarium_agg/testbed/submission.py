@@ -155,7 +155,7 @@ METHODS: dict[str, SubmissionMethod] = {
         record = dict(nominal=nominal, barrier_kkt=barrier.kkt, barrier_failed=barrier.failed)
 '''),
     "tight": SubmissionMethod(
-        title="The tight sign-only law (ours, issue 12; robotarium_agg/core/tight_law.py):\n"
+        title="The tight sign-only law (ours; robotarium_agg/core/tight_law.py):\n"
               "the paper's measurements plus a near cone (d_b, pi/2); brake to a creep, stop at\n"
               "d_b; inside R_th robots creep at v_c and never stop (ENTER_RING is not used).",
         wanted=(("core.sensing", "edge_signs"), ("core.tight_law", "tight_law"), *_COMMON),
