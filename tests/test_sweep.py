@@ -185,7 +185,9 @@ def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
     import subprocess
     import time
     path = tmp_path / "int.csv"
-    proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path)])
+    import os
+    proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path)],
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while len(load_results(path)) < 1:
@@ -195,7 +197,7 @@ def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
         assert proc.wait(timeout=60) == 130
     finally:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)  # the parent and any worker it left behind
     rows = load_results(path)
     assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["seed"] == "1"
 
