@@ -157,6 +157,9 @@ def test_changed_duration_or_dt_is_not_resumed_from_old_rows(serial_table, tmp_p
 
 _SIGINT_SCRIPT = r"""
 import signal, sys, time
+# a process started in the background by a non-interactive shell inherits SIGINT ignored, and
+# Python then keeps it ignored: restore Ctrl-C's default so the test does not depend on that
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from robotarium_agg import cli
 from robotarium_agg.studies import sweep
 if "--cli-sigterm" in sys.argv:
@@ -242,6 +245,7 @@ def test_interrupts_are_taken_only_at_the_pool_loop_safe_points():
 
     from robotarium_agg.studies.sweep import _DeferredInterrupts
     old_term = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)  # whatever was inherited
     try:
         with _DeferredInterrupts() as d:
             os.kill(os.getpid(), signal.SIGINT)   # would raise here without the deferral
@@ -252,3 +256,4 @@ def test_interrupts_are_taken_only_at_the_pool_loop_safe_points():
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
