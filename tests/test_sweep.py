@@ -179,16 +179,30 @@ except KeyboardInterrupt:
 """
 
 
+def _session_members(sid: int) -> list[int]:
+    """Live (non-zombie) processes of session ``sid`` (Linux /proc; empty elsewhere)."""
+    from pathlib import Path
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":
+            out.append(int(stat.parent.name))
+    return out
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child process")
 def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
-    """Ctrl-C during a process-pool sweep stops it without waiting for the running workers
-    (they would sleep 600 s; the test's 60 s timeout fails if they are waited for), and the
-    finished row stays."""
+    """Ctrl-C during a process-pool sweep terminates the running workers instead of waiting for
+    them (they would sleep 600 s): when the sweep has exited with 130, no worker of its session
+    is left, and the finished row stays. The 60 s timeout only guards against a hang."""
+    import os
     import signal
     import subprocess
     import time
     path = tmp_path / "int.csv"
-    import os
     proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path)],
                             start_new_session=True)
     try:
@@ -198,8 +212,10 @@ def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
             time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 130
+        if sys.platform.startswith("linux"):
+            assert _session_members(proc.pid) == []  # the sleeping workers were terminated
     finally:
-        if proc.poll() is None:
+        if _session_members(proc.pid) or proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)  # the parent and any worker it left behind
     rows = load_results(path)
     assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["seed"] == "1"
