@@ -193,6 +193,21 @@ def _session_members(sid: int) -> list[int]:
     return out
 
 
+def _sweep_until_first_row(path, *extra, **popen):
+    """Start the interrupt script's sweep in its own session; return once it wrote a row."""
+    import subprocess
+    import time
+    proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path), *extra],
+                            start_new_session=True, **popen)
+    deadline = time.monotonic() + 120
+    while len(load_results(path)) < 1:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError("the sweep wrote no row")
+        time.sleep(0.2)
+    return proc
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child process")
 def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
     """Ctrl-C during a process-pool sweep terminates the running workers instead of waiting for
@@ -200,16 +215,9 @@ def test_sigint_stops_the_process_pool_and_keeps_finished_rows(tmp_path):
     is left, and the finished row stays. The 60 s timeout only guards against a hang."""
     import os
     import signal
-    import subprocess
-    import time
     path = tmp_path / "int.csv"
-    proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path)],
-                            start_new_session=True)
+    proc = _sweep_until_first_row(path)
     try:
-        deadline = time.monotonic() + 120
-        while len(load_results(path)) < 1:
-            assert proc.poll() is None and time.monotonic() < deadline
-            time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 130
         if sys.platform.startswith("linux"):
@@ -231,14 +239,8 @@ def test_sigterm_to_the_whole_group_stops_quietly_and_keeps_finished_rows(tmp_pa
     import subprocess
     import time
     path = tmp_path / "term.csv"
-    proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path),
-                             "--cli-sigterm"], stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = _sweep_until_first_row(path, "--cli-sigterm", stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
-        while len(load_results(path)) < 1:
-            assert proc.poll() is None and time.monotonic() < deadline
-            time.sleep(0.2)
         time.sleep(0.5)  # the two sleeping runs are in the workers now
         os.killpg(proc.pid, signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
