@@ -23,8 +23,9 @@ pair row is divided by ``2 ||x_i - x_j||`` (same feasible set; the residuals are
 The QP is solved with OSQP directly (sparse CSC, built once per pair set and re-solved with
 warm start), exactly with a warm-started primal-dual active-set method (``solver="active_set"``,
 OSQP as counted fallback), exactly with no fallback by projected Newton on the dual, one
-connected component of the pair graph at a time (``solver="components"``; ``"decentralized"``
-for the per-agent form of Wang et al. 2017), or with cvxpy (parameterized, DPP) as an independent cross-check. Every call
+connected component of the pair graph at a time (``solver="components"``), the per-agent form
+of Wang et al. 2017 solved exactly for all agents in one batch (``solver="decentralized"``), or
+with cvxpy (parameterized, DPP) as an independent cross-check. Every call
 returns a :class:`BarrierResult`; a solve that is not ``solved`` is handled by a named policy
 that warns (:class:`~robotarium_agg.core.errors.BarrierWarning`) or raises
 (:class:`~robotarium_agg.core.errors.BarrierSolveError`). Nothing falls back silently.
@@ -46,9 +47,10 @@ Modules
 ``constraints``
     Pure maths of the rows (pair, speed, wall), their violation, the CSC pattern and
     :func:`barrier_constraints`.
-``osqp_solver``, ``active_set``, ``components``, ``cvxpy_solver``
+``osqp_solver``, ``active_set``, ``components``, ``decentralized``, ``cvxpy_solver``
     The back ends (OSQP with warm start; the exact active-set method; projected Newton on the
-    dual per connected component, centralized or decentralized; the cvxpy check).
+    dual per connected component; every agent's 2-variable QP by a batched dual active-set
+    method; the cvxpy check).
 ``dual_newton``
     The projected Newton iteration itself (numpy only), and :class:`~.dual_newton.DenseBarrier`,
     rps v2's ``create_si_barrier_certificate_with_boundary`` QP solved exactly with numpy (the

@@ -1,7 +1,8 @@
 """The single-integrator barrier certificate: pair set with Verlet skin, back end, policies.
 
 :class:`SparseBarrier` keeps the pair set and sparsity pattern between calls, hands the rows to
-the chosen back end (:mod:`.osqp_solver`, :mod:`.active_set`, :mod:`.cvxpy_solver`), records
+the chosen back end (:mod:`.osqp_solver`, :mod:`.active_set`, :mod:`.components`,
+:mod:`.decentralized`, :mod:`.cvxpy_solver`), records
 every call in a :class:`~.results.BarrierResult` and applies the named fallback policy to a
 solve that is not ``solved``.
 """
@@ -37,6 +38,7 @@ from .constraints import (
     wall_bounds,
 )
 from .cvxpy_solver import CvxpyBackend
+from .decentralized import DecentralizedBackend
 from .osqp_solver import OsqpBackend
 from .pairs import IntArray, all_pairs, candidate_pairs
 from .params import PAIR_MODES, POLICIES, SOLVERS, BarrierParams, choice
@@ -108,9 +110,11 @@ class SparseBarrier:
         the pair graph (:mod:`.components`; numpy and scipy only, no fallback solver): exact to
         ``active_set_tol`` in the KKT residual (reported in ``last_result.kkt_residual``), also
         on dense, jammed scenes where the active-set method cycles. ``"decentralized"``: the
-        decentralized form of Wang et al. 2017 with the same solver, each agent's own QP over
-        its neighbours (every pair row is split into two halves, one per agent): safe for every
-        centralized pair row, but not the centralized optimum.
+        decentralized form of Wang et al. 2017, each agent's own 2-variable QP over its
+        neighbours (every pair row is split into two halves, one per agent), all agents solved
+        exactly in one numpy batch by a dual active-set method (:mod:`.decentralized`; KKT
+        residual reported; an infeasible agent QP makes the call ``"infeasible"``): safe for
+        every centralized pair row, but not the centralized optimum.
     policy : {"scale_nominal", "zero", "last_good", "raise"}
         What to return when the solve status is not ``solved`` (infeasible, inaccurate,
         iteration limit, solver error). Each case is counted in :attr:`counters` and recorded
@@ -206,11 +210,16 @@ class SparseBarrier:
         self.active_set_tol = positive(active_set_tol, "active_set_tol")
         self.active_set_max_iter = positive_int(active_set_max_iter, "active_set_max_iter")
         self.newton_max_iter = positive_int(newton_max_iter, "newton_max_iter")
-        self._backend: OsqpBackend | ActiveSetBackend | CvxpyBackend | ComponentNewtonBackend
-        if self.solver in ("components", "decentralized"):
-            self._backend = ComponentNewtonBackend(
-                tol=self.active_set_tol, max_iter=self.newton_max_iter,
-                split_pairs=self.solver == "decentralized")
+        self._backend: (OsqpBackend | ActiveSetBackend | CvxpyBackend | ComponentNewtonBackend
+                        | DecentralizedBackend)
+        if self.solver == "components":
+            self._backend = ComponentNewtonBackend(tol=self.active_set_tol,
+                                                   max_iter=self.newton_max_iter)
+        elif self.solver == "decentralized":
+            self._backend = DecentralizedBackend(G=self._G, c=self._c,
+                                                 v_bound=self.params.speed_bound,
+                                                 tol=self.active_set_tol,
+                                                 max_iter=self.newton_max_iter)
         elif self.solver in ("osqp", "active_set"):
             osqp_backend = OsqpBackend(eps_abs=self.eps_abs, eps_rel=self.eps_rel,
                                         max_iter=self.max_iter, polish=self.polish)
@@ -318,9 +327,11 @@ class SparseBarrier:
         self._cache.reset_warm = False
         self.counters.calls += 1
         setattr(self.counters, raw.status, getattr(self.counters, raw.status) + 1)
-        solver_viol = (math.nan if raw.u is None else
-                       constraint_violation(raw.u, pattern.pairs, g, b, self._G, self._c, lo, hi))
         accepted = raw.status == "solved" and raw.u is not None
+        solver_viol = math.nan
+        if raw.u is not None and not accepted:
+            solver_viol = constraint_violation(raw.u, pattern.pairs, g, b, self._G, self._c,
+                                               lo, hi)
         fallback: str | None = None
         scale = math.nan
         if accepted:
@@ -332,11 +343,11 @@ class SparseBarrier:
             self._cache.reset_warm = True
             u, fallback, scale = self._fallback(un, pattern, g, b, lo, hi)
         self._cache.u_prev = u
-        viol = constraint_violation(u, pattern.pairs, g, b, self._G, self._c, lo, hi)
-        active = 0
-        if len(pattern.pairs):
-            slack = b - pair_lhs(g, pattern.pairs, u)
-            active = int(np.count_nonzero(slack <= 10.0 * self.eps_abs))
+        lhs = pair_lhs(g, pattern.pairs, u)
+        viol = constraint_violation(u, pattern.pairs, g, b, self._G, self._c, lo, hi, lhs=lhs)
+        if accepted:
+            solver_viol = viol
+        active = int(np.count_nonzero(b - lhs <= 10.0 * self.eps_abs))
         self.last_result = BarrierResult(
             status=raw.status, solver_status=raw.solver_status, accepted=accepted,
             fallback=fallback, solve_time=raw.solve_time, wall_time=time.perf_counter() - t0,

@@ -19,7 +19,9 @@ block diagonal over the components still working (one sparse factorization of th
 ``-g^T (u_i - u_j) <= b`` is replaced by the two rows ``-g^T u_i <= b/2`` (agent i's) and
 ``g^T u_j <= b/2`` (agent j's), whose sum implies it. Every agent then solves its own small QP
 over its neighbours' rows (components are single agents); the result meets every centralized
-pair row, and is at least as far from ``u_nom`` as the centralized optimum.
+pair row, and is at least as far from ``u_nom`` as the centralized optimum. ``SparseBarrier``'s
+``solver="decentralized"`` solves the same per-agent QPs in one batch with :mod:`.decentralized`;
+this form is kept as its reference.
 """
 
 from __future__ import annotations

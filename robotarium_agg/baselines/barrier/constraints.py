@@ -129,11 +129,16 @@ def wall_bounds(x: FloatArray, boundary: tuple[float, float, float, float], safe
 
 def constraint_violation(u: FloatArray, pairs: IntArray, g: FloatArray, b: FloatArray,
                          G: FloatArray, c: float, lo: FloatArray | None = None,
-                         hi: FloatArray | None = None) -> float:
-    """Largest violation of the QP rows by ``u`` (2, N), in m/s; 0 if ``u`` is feasible."""
+                         hi: FloatArray | None = None, *,
+                         lhs: FloatArray | None = None) -> float:
+    """Largest violation of the QP rows by ``u`` (2, N), in m/s; 0 if ``u`` is feasible.
+
+    ``lhs``: ``pair_lhs(g, pairs, u)`` if the caller has it already (not recomputed).
+    """
     worst = 0.0
     if len(pairs):
-        worst = max(worst, float(np.max(pair_lhs(g, pairs, u) - b)))
+        left = pair_lhs(g, pairs, u) if lhs is None else lhs
+        worst = max(worst, float(np.max(left - b)))
     if len(G):
         worst = max(worst, float(np.max(np.abs(G @ u)) - c))
     if lo is not None and hi is not None:
