@@ -335,7 +335,7 @@ def test_fast_path_is_chosen_only_where_it_applies() -> None:
 
 
 def test_law_choices_follow_the_mode_constants() -> None:
-    # FusedLaw picks [v; u] with numpy.choose(mode, (FREE, ENGAGED, HOME) buffers)
+    # FusedLaw picks [v; u] at [:, i, mode_i] of its (2, N, 3) buffer: FREE, ENGAGED, HOME
     from robotarium_agg.core.controller import ENGAGED, FREE, HOME
     assert (FREE, ENGAGED, HOME) == (0, 1, 2)
     assert fastpath._SGN.tolist() == [-1, 1] and fastpath._SGN_DELTA.tolist() == [0, -1, 1]

@@ -18,8 +18,14 @@ and the agents and the virtual agents (section II-D) in **one** candidate-major
 rows: the first minimum of a column is the reference's closest agent unless a virtual agent is
 strictly closer, the reference's tie rule).  The cone test goes through the cosine of the
 bearing (no ``atan2`` per candidate), with the exact bearing deciding only within 1e-9 of the
-edge; ``atan2`` and the wrap run on the chosen candidate of each agent only.  Intermediates
-live in buffers allocated once; only the arrays a record keeps are new per call.
+edge; ``atan2`` and the wrap run on the chosen candidate of each agent only.  At N = 20 a
+numpy call costs more than its arithmetic, so the step is written to make few of them: the
+poses are copied into a buffer so that every view of the buffers is made once, at
+construction; both cone bounds are tested in one product and one comparison; the range test
+runs on each agent's closest in-cone candidate only (if that one is beyond ``d_c`` so is every
+other, and the first minimum is the reference's); gathers go through flat indices and
+``take`` (several times cheaper than fancy indexing on these sizes).  Intermediates live in
+buffers allocated once; only the arrays a record keeps are new per call.
 
 **Bit-identical** to the reference path: every value is produced by the same floating-point
 operation on the same operands as there (``sqrt(dx*dx + dy*dy)`` for agents, ``hypot`` for
@@ -118,6 +124,7 @@ class FusedSensor:
         self._lo_row = (cos_edge + _COS_BAND)[None, :]
         self._hi_row = (cos_edge - _COS_BAND)[None, :]
         self._r_th = prep.R_th
+        self._dc = prep.d_c
         #: candidate row -> agent index (-1 for a virtual agent) and obstacle index (-1)
         self._agent_of = np.concatenate([np.arange(n), np.full(m, -1)]).astype(np.int64)
         self._obstacle_of = np.concatenate([np.full(n, -1), np.arange(m)]).astype(np.int64)
@@ -126,15 +133,41 @@ class FusedSensor:
         self._target_col = prep.target[:, None]
         self._rows = np.arange(n)
         w = n + m
+        self.w = w
+        #: the poses are copied into _P, so that every view below is made once, here
+        self._P = np.empty((3, n))
+        self._xy, self._alpha = self._P[:2], self._P[2]
+        self._xyr = self._xy[:, None, :]                     # (2, 1, N): the agents
+        self._xyc = self._xy[:, :, None]                     # (2, N, 1): as candidates
         self._DXY = np.empty((2, w, n))       # candidate - agent: [dx; dy]
         self._PR = np.empty((2, w, n))
         self._D = np.empty((w, n))
-        self._B = np.empty((w, n))
         self._T = np.empty((w, n))   # e . h
-        self._INS = np.empty((w, n), dtype=bool)
+        #: [surely inside; not surely outside] and the unsure candidates
+        self._LOHI = np.stack([self._lo_row, self._hi_row])          # (2, 1, N)
+        self._B2 = np.empty((2, w, n))
+        self._C2 = np.empty((2, w, n), dtype=bool)
         self._MAY = np.empty((w, n), dtype=bool)
-        self._RNG = np.empty((w, n), dtype=bool)
         self._CS = np.empty((2, 1, n))        # [cos(alpha); sin(alpha)]
+        self._REL = np.empty((2, n))          # agent - target
+        self._TMP = np.empty(n)
+        self._GE = np.empty(n, dtype=bool)
+        self._U8 = np.empty(n, dtype=np.uint8)
+        self._FL = np.empty(n, dtype=np.intp)
+        # views of the buffers, made once
+        self._DXYa, self._DXYv = self._DXY[:, :n], self._DXY[:, n:]
+        self._PRa = self._PR[:, :n]
+        self._PR0a, self._PR1a = self._PR[0, :n], self._PR[1, :n]
+        self._PR0, self._PR1 = self._PR[0], self._PR[1]
+        self._DXY0flat, self._DXY1flat = self._DXY[0].reshape(-1), self._DXY[1].reshape(-1)
+        self._Da, self._Dv, self._Dflat, self._D1 = (self._D[:n], self._D[n:],
+                                                     self._D.reshape(-1), self._D[None])
+        self._INS, self._NOTOUT = self._C2[0], self._C2[1]
+        self._CS0, self._CS1 = self._CS[0, 0], self._CS[1, 0]
+        self._REL0, self._REL1 = self._REL[0], self._REL[1]
+        #: chosen candidate -> agent / obstacle index, with row w for "nothing in the cone"
+        self._agent_ext = np.append(self._agent_of, -1)
+        self._obstacle_ext = np.append(self._obstacle_of, -1)
         #: the agent block's diagonal (i sees i) in the flattened matrices
         self._diag = np.arange(n) * (n + 1)
         # --- obstacles: the segments of every polyline, then one row per obstacle ----------
@@ -165,6 +198,8 @@ class FusedSensor:
             self._cheap_clip = self._all_pos and not bool(np.any((a == 0) & np.signbit(a)))
             self._AP = np.empty((2, s, n))
             self._PRS = np.empty((2, s, n))
+            self._PRS0, self._PRS1 = self._PRS[0], self._PRS[1]
+            self._DXYv0, self._DXYv1 = self._DXYv[0], self._DXYv[1]
             self._TT = np.empty((s, n))
             self._Q = np.empty((2, s, n))
             own = np.asarray(owner, dtype=np.int64)
@@ -189,18 +224,17 @@ class FusedSensor:
                 self._DSE = np.full((s + 1, n), np.inf)
 
     # ------------------------------------------------------------------------------------
-    def _virtual(self, p: FloatArray, xyr: FloatArray) -> None:
+    def _virtual(self) -> None:
         """Virtual agents into rows N.. of DXY (point - agent) and D (distance): the
         reference's ``_closest_on_segments`` / ``_closest_edge`` / ``_closest_on_circle``."""
-        n = self.n
-        DXY, D = self._DXY[:, n:], self._D[n:]
+        xyr = self._xyr
         if self.s:
             AP, PRS, TT, Q = self._AP, self._PRS, self._TT, self._Q
             np.subtract(xyr, self._a3, out=AP)
             # einsum("kns,ks->ns", ap, ab) sums 0 + ap0 ab0 + ap1 ab1 (no FMA): the same
             # sum; "+ 0.0" turns -0 into +0 as einsum's zero start does
             np.multiply(AP, self._ab3, out=PRS)
-            np.add(PRS[0], PRS[1], out=TT)
+            np.add(self._PRS0, self._PRS1, out=TT)
             if self._cheap_clip:
                 # no edge starts at a -0.0 coordinate: the sign of a zero t cannot reach
                 # q = a + t ab, so einsum's +0 start and clip's keeping of -0 (where
@@ -222,8 +256,9 @@ class FusedSensor:
             if self._direct:
                 # point - agent; the reference's distance hypot(agent - point) is the same
                 # (|a - b| = |b - a| exactly, and hypot takes magnitudes)
-                np.subtract(Q, xyr, out=DXY)
-                np.hypot(DXY[0], DXY[1], out=D)
+                DXYv = self._DXYv
+                np.subtract(Q, xyr, out=DXYv)
+                np.hypot(self._DXYv0, self._DXYv1, out=self._Dv)
             else:
                 QS, DSE = self._QS, self._DSE
                 np.subtract(Q, xyr, out=QS)
@@ -235,8 +270,8 @@ class FusedSensor:
                 self._DXY[:, pr] = QS[:, seg, rows]
                 self._D[pr] = DSE[seg, rows]
         for j, c, r in self._circles:
-            xy = p[:2]
-            q, dist = _closest_on_circle(xy, c, r, p[2])
+            xy = self._xy
+            q, dist = _closest_on_circle(xy, c, r, self._alpha)
             self._DXY[:, j] = q - xy
             self._D[j] = dist
 
@@ -244,80 +279,81 @@ class FusedSensor:
         """The reference's ``sense_prepared(p, prep, obstacles, method="pairs",
         min_pair=min_pair)``; ``p`` (3, N) float64, already validated."""
         n, m = self.n, self.m
-        xy, alpha = p[:2], p[2]
-        xyr = xy[:, None, :]                                   # (2, 1, N): the agents
-        DXY, PR, D, B = self._DXY, self._PR, self._D, self._B
-        INS, MAY, RNG = self._INS, self._MAY, self._RNG
         cnz = np.count_nonzero
+        np.copyto(self._P, p)
+        xy, alpha = self._xy, self._alpha
+        DXY, D = self._DXY, self._D
         # agents: [j, i] = x_j - x_i, d = sqrt(dx*dx + dy*dy) (the reference's pairs kernel)
-        np.subtract(xy[:, :, None], xyr, out=DXY[:, :n])
+        np.subtract(self._xyc, self._xyr, out=self._DXYa)
         if m:
-            self._virtual(p, xyr)
-        np.multiply(DXY, DXY, out=PR)
-        Da = D[:n]
-        np.add(PR[0, :n], PR[1, :n], out=Da)
+            self._virtual()
+        PRa, Da = self._PRa, self._Da
+        np.multiply(self._DXYa, self._DXYa, out=PRa)
+        np.add(self._PR0a, self._PR1a, out=Da)
         np.sqrt(Da, out=Da)
-        # the cone, decided through e . h against (cos(delta_c + tol) +/- band) d
-        CS = self._CS
-        np.cos(alpha, out=CS[0, 0])
-        np.sin(alpha, out=CS[1, 0])
-        np.multiply(DXY, CS, out=PR)
-        dot = np.add(PR[0], PR[1], out=self._T)
-        np.multiply(D, self._lo_row, out=B)
-        np.greater_equal(dot, B, out=INS)                  # surely inside (or d = 0)
-        np.multiply(D, self._hi_row, out=B)
-        np.greater(dot, B, out=MAY)                        # not surely outside
-        np.greater(MAY, INS, out=MAY)                      # unsure: near the edge
-        if cnz(MAY):
-            self._exact_cone(MAY, alpha, INS)
-        # (the diagonal, d = 0, is surely inside: leaving it to the range test keeps it
-        # out of the unsure set)
-        D.ravel()[self._diag] = np.inf                     # never oneself
+        # the cone, decided through e . h against (cos(delta_c + tol) +/- band) d, both
+        # bounds in one product and one comparison: [surely inside (or d = 0); not surely
+        # outside]
+        np.cos(alpha, out=self._CS0)
+        np.sin(alpha, out=self._CS1)
+        np.multiply(DXY, self._CS, out=self._PR)
+        dot = np.add(self._PR0, self._PR1, out=self._T)
+        np.multiply(self._D1, self._LOHI, out=self._B2)
+        np.greater_equal(dot, self._B2, out=self._C2)
+        INS = self._INS
+        may = np.greater(self._NOTOUT, INS, out=self._MAY)       # unsure: near the edge
+        if cnz(may):
+            self._exact_cone(may, alpha, INS)
+        # (the diagonal, d = 0, is surely inside: it is taken out by its infinite distance)
+        self._Dflat[self._diag] = np.inf                   # never oneself
         mp = math.nan
         if min_pair:
             mp = float(Da.min())                           # inf for a single agent
-        np.less_equal(D, self._dc_row, out=RNG)            # within range
-        np.logical_and(RNG, INS, out=INS)                  # in the cone
+        # the closest candidate in the cone, whatever its range: if it is beyond d_c, so is
+        # every other (the reference's in-range minimum is the same candidate, same ties)
         T = np.where(INS, D, np.inf)
         k = T.argmin(axis=0)          # first minimum: agents (lowest index) before obstacles
-        rows = self._rows
-        dist = T[k, rows]
-        in_fov = np.isfinite(dist)
+        fl = np.multiply(k, n, out=self._FL)               # flat index of [k_i, i]
+        np.add(fl, self._rows, out=fl)
+        dist = T.take(fl)
+        in_fov = np.less_equal(dist, self._dc)
         # the chosen candidate's bearing, as the reference: wrap(atan2(dy, dx) - alpha)
-        e = DXY[:, k, rows]
-        bear = np.arctan2(e[1], e[0])
+        bear = np.arctan2(self._DXY1flat.take(fl), self._DXY0flat.take(fl))
         _wrap_into(bear, alpha)
         z = np.abs(bear)
-        np.minimum(z, dist, out=z)
-        if cnz(z <= _EDGE_TOL):  # coincident, or a virtual agent dead ahead: bearing 0
+        zmin = np.minimum(z, dist, out=self._TMP)
+        ge = self._GE
+        if cnz(np.less_equal(zmin, _EDGE_TOL, out=ge)):
+            # coincident, or a virtual agent dead ahead: bearing 0
             zero = dist == 0.0
             if m:
-                zero |= (np.abs(bear) <= _EDGE_TOL) & (k >= n)
+                zero |= (z <= _EDGE_TOL) & (k >= n)
             bear[zero] = 0.0
-        off = ~in_fov
+        off = np.logical_not(in_fov)
         np.copyto(bear, np.nan, where=off)
-        nearest = self._agent_of.take(k)
-        np.copyto(nearest, -1, where=off)
+        np.copyto(k, self.w, where=off)                    # row w: nothing in the cone
+        nearest = self._agent_ext.take(k)
         if m:
-            nearest_obstacle = self._obstacle_of.take(k)
-            np.copyto(nearest_obstacle, -1, where=off)
-            obstacle_distance = D[n:].min(axis=0)
+            nearest_obstacle = self._obstacle_ext.take(k)
+            obstacle_distance = self._Dv.min(axis=0)
         else:
             nearest_obstacle = self._none.copy()
             obstacle_distance = self._infs.copy()
         # target: R = hypot, theta = atan2 (0 at O), sgn(theta_dot) = sgn(sin(alpha - theta))
-        rel = xy - self._target_col
-        R = np.hypot(rel[0], rel[1])
-        theta = np.arctan2(rel[1], rel[0])
-        sgn_td = _SGN.take((np.sin(alpha - theta) >= 0).view(np.uint8))
-        inside = R <= self._r_th
-        sgn_d = _SGN_DELTA.take(in_fov.view(np.uint8) + (bear >= 0))
+        rel, tmp, u8 = self._REL, self._TMP, self._U8
+        np.subtract(xy, self._target_col, out=rel)
+        R = np.hypot(self._REL0, self._REL1)
+        theta = np.arctan2(self._REL1, self._REL0)
+        np.subtract(alpha, theta, out=tmp)
+        np.sin(tmp, out=tmp)
+        sgn_td = _SGN.take(np.greater_equal(tmp, 0.0, out=ge).view(np.uint8))
+        inside = np.less_equal(R, self._r_th)
+        np.greater_equal(bear, 0.0, out=ge)                # NaN (nothing in the cone): False
+        sgn_d = _SGN_DELTA.take(np.add(in_fov.view(np.uint8), ge.view(np.uint8), out=u8))
         meas = SignMeasurements._trusted(sgn_td, in_fov, sgn_d, inside)
         np.copyto(dist, np.nan, where=off)
-        detail = SensingDetail(measurements=meas, nearest=nearest,
-                               nearest_obstacle=nearest_obstacle, distance=dist,
-                               bearing=bear, theta=theta, R=R,
-                               obstacle_distance=obstacle_distance)
+        detail = SensingDetail._trusted(meas, nearest, nearest_obstacle, dist, bear, theta, R,
+                                        obstacle_distance)
         return detail, mp
 
     def _exact_cone(self, unsure: NDArray[np.bool_], alpha: FloatArray,
@@ -338,7 +374,9 @@ def _wrap_into(b: FloatArray, alpha: FloatArray) -> None:
     np.add(b, np.pi, out=b)
     np.mod(b, _TWO_PI, out=b)
     np.subtract(b, np.pi, out=b)
-    np.copyto(b, np.pi, where=b == -np.pi)
+    minus_pi = b == -np.pi
+    if np.count_nonzero(minus_pi):
+        b[minus_pi] = np.pi
 
 
 class FusedLaw:
@@ -349,8 +387,9 @@ class FusedLaw:
     :func:`~robotarium_agg.core.controller.switched_law` would, and returns the (2, N)
     command ``[v; u]``.  Only for a :class:`SwarmController` with no agent removed (the
     caller checks ``controller.n_removed``).  Both laws are evaluated for every agent into
-    the rows of a (2, N) FREE and an ENGAGED buffer, and ``numpy.choose`` picks per mode
-    (HOME: zeros), the reference's nested ``numpy.where``.
+    one (2, N, 3) buffer, ``[v; u]`` of agent ``i`` in mode FREE at ``[:, i, 0]``, ENGAGED at
+    ``[:, i, 1]`` and HOME (zeros) at ``[:, i, 2]``, and one ``take`` at the flat index
+    ``3 (c N + i) + mode_i`` picks per mode, the reference's nested ``numpy.where``.
     """
 
     def __init__(self, controller: SwarmController) -> None:
@@ -366,10 +405,15 @@ class FusedLaw:
         self._enter_ring = controller.enter_ring
         self._dt = np.empty(n)
         self._e = np.empty((2, n))
-        #: [mode][v; u]: FREE (eqs. 20, 2), ENGAGED (eq. 6), HOME (zeros), numpy.choose's
-        #: choices indexed by the mode (FREE = 0, ENGAGED = 1, HOME = 2)
-        self._laws = np.zeros((3, 2, n))
-        self._choices = tuple(self._laws)
+        self._e0, self._e1 = self._e[0], self._e[1]
+        #: [v; u] of each agent in each mode (FREE = 0, ENGAGED = 1, HOME = 2: zeros)
+        self._laws = np.zeros((2, n, 3))
+        self._laws_flat = self._laws.reshape(-1)
+        self._v_free, self._v_engaged = self._laws[0, :, 0], self._laws[0, :, 1]
+        self._u_engaged = self._laws[1, :, 1]
+        self._u_both = self._laws[1, :, :2].T           # [u FREE; u ENGAGED], (2, N)
+        self._base = (3 * np.arange(2 * n, dtype=np.intp)).reshape(2, n)
+        self._idx = np.empty((2, n), dtype=np.intp)
         self._sw = np.empty(n, dtype=bool)
 
     def step(self, meas: SignMeasurements, t: float) -> FloatArray:
@@ -390,25 +434,24 @@ class FusedLaw:
         ts, vs = s.t_switch, s.v_switch
         np.copyto(ts, t, where=sw)
         np.copyto(vs, s.v, where=sw)
-        laws, dt, e = self._laws, self._dt, self._e
-        free, engaged = laws[0], laws[1]
+        dt, e, e0, e1 = self._dt, self._e, self._e0, self._e1
         np.subtract(t, ts, out=dt)                          # t - t_e (t - t_f)
         np.multiply(self._rate_lam, dt, out=e)              # [-rate (t - t_f); (t - t_e) lam]
+        v_free = self._v_free
         if self._eq20:                                     # eq. (20)
-            np.exp(e[0], out=e[0])
-            v_free = np.subtract(self._v_max, vs, out=free[0])
-            np.multiply(v_free, e[0], out=v_free)
+            np.exp(e0, out=e0)
+            np.subtract(self._v_max, vs, out=v_free)
+            np.multiply(v_free, e0, out=v_free)
             np.subtract(self._v_max, v_free, out=v_free)
         else:
-            free[0] = authors_free_speed(s.v, self._v_max, elapsed)
-        np.subtract(vs, e[1], out=e[1])                     # eq. (6)
-        np.maximum(e[1], 0.0, out=engaged[0])
+            v_free[...] = authors_free_speed(s.v, self._v_max, elapsed)
+        np.subtract(vs, e1, out=e1)                         # eq. (6)
+        np.maximum(e1, 0.0, out=self._v_engaged)
         # [kappa sgn(theta_dot) (eq. 2); beta sgn(theta_dot)], then minus k sgn(delta) (eq. 6)
-        u = laws[:2, 1]
-        np.multiply(self._kappa_beta, meas.sgn_theta_dot, out=u)
+        np.multiply(self._kappa_beta, meas.sgn_theta_dot, out=self._u_both)
         np.multiply(self._k, meas.sgn_delta, out=dt)
-        np.subtract(engaged[1], dt, out=engaged[1])
-        cmd = np.choose(mode, self._choices)
+        np.subtract(self._u_engaged, dt, out=self._u_engaged)
+        cmd = self._laws_flat.take(np.add(self._base, mode, out=self._idx))
         s.mode = mode
         s.v = cmd[0].copy()
         return cmd

@@ -158,10 +158,13 @@ class SignMeasurements:
         ``tests/test_sensing.py`` checks that every sensed record passes the public
         constructor's validation.
         """
+        sgn_theta_dot.setflags(write=False)
+        in_fov.setflags(write=False)
+        sgn_delta.setflags(write=False)
+        inside_target.setflags(write=False)
         rec = object.__new__(cls)
-        for name, a in zip(_FIELDS, (sgn_theta_dot, in_fov, sgn_delta, inside_target)):
-            a.setflags(write=False)
-            object.__setattr__(rec, name, a)
+        rec.__dict__.update(sgn_theta_dot=sgn_theta_dot, in_fov=in_fov, sgn_delta=sgn_delta,
+                            inside_target=inside_target)
         return rec
 
     @property
@@ -190,6 +193,20 @@ class SensingDetail:
     theta: FloatArray
     R: FloatArray
     obstacle_distance: FloatArray
+
+    @classmethod
+    def _trusted(cls, measurements: SignMeasurements, nearest: NDArray[np.int64],
+                 nearest_obstacle: NDArray[np.int64], distance: FloatArray,
+                 bearing: FloatArray, theta: FloatArray, R: FloatArray,
+                 obstacle_distance: FloatArray) -> SensingDetail:
+        """Internal fast path (the fused sensor's): the same record as the constructor, built
+        without its per-field frozen-dataclass ``__setattr__`` calls."""
+        rec = object.__new__(cls)
+        rec.__dict__.update(measurements=measurements, nearest=nearest,
+                            nearest_obstacle=nearest_obstacle, distance=distance,
+                            bearing=bearing, theta=theta, R=R,
+                            obstacle_distance=obstacle_distance)
+        return rec
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -278,7 +278,7 @@ class CommandPipeline:
                     else positive(platform.max_linear_speed, "max_linear_speed"))
             self._factors = np.array([[2.0], [l_]])
             self._bounds = np.array([[2.0 * vmax], [_largest_wheel_sum(2.0 * r, wmax)]])
-            self.fast = math.isfinite(2.0 * vmax)
+            self.fast = bool(np.isfinite(self._bounds).all())
 
     def _feasible(self, nominal: Any) -> bool:
         """``nominal`` is a finite (2, N) float64 array that :func:`scale_to_wheels` returns
@@ -291,13 +291,14 @@ class CommandPipeline:
         (exact doublings).
         """
         if (type(nominal) is not np.ndarray or nominal.dtype != np.float64
-                or nominal.ndim != 2 or nominal.shape[0] != 2
-                or np.count_nonzero(np.isfinite(nominal)) != nominal.size):
+                or nominal.ndim != 2 or nominal.shape[0] != 2):
             return False
         a = np.multiply(nominal, self._factors)             # [2 v; l w]
         np.abs(a, out=a)
         np.add(a[0], a[1], out=a[1])                        # [|2 v|; |2 v| + |l w|]
-        return not np.count_nonzero(a > self._bounds)
+        # "a <= bounds" everywhere: also False for an infinite or NaN command (the bounds
+        # are finite), which the scaling must see
+        return np.count_nonzero(np.less_equal(a, self._bounds)) == a.size
 
     def __call__(self, nominal: FloatArray, poses: FloatArray) -> tuple[FloatArray, PipelineRecord]:
         if self.fast and self._feasible(nominal):
