@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -236,3 +237,89 @@ def test_robotarium_method_ours(tmp_path):
     m = run_experiment(sc, tmp_path, method="ours", duration=4.0, skip_init=True)
     assert m["method"] == "ours" and m["n"] == 6
     assert m["mean_distance_final"] < m["mean_distance_initial"]
+
+
+def test_ring_hold_hand_values():
+    """Ring hold: a BLOCKED agent inside R_th keeps its heading (u = 0, v = 0); outside it spins."""
+    hold = TightController(G, 4, TightParams(0.75, 0.25, brake_rate=3.0, ring_hold=True))
+    plain = TightController(G, 4, P)
+    # 0: blocked inside the ring; 1: blocked outside; 2: free inside (creeps); 3: caution inside
+    far = meas([1, 1, -1, 1], [True, True, False, True], [1, -1, 0, 1], inside=[True, False, True, True])
+    near = meas([1, 1, -1, 1], [True, True, False, False], [1, -1, 0, 0],
+                inside=[True, False, True, True])
+    v, u = hold.step(far, 0.0, near)
+    assert hold.state.mode.tolist() == [BLOCKED, BLOCKED, FREE, CAUTION]
+    assert v[0] == 0.0 and u[0] == 0.0
+    assert v[1] == 0.0 and u[1] == pytest.approx(0.6 + 8.6)          # eq. (6) at v = 0
+    assert v[2] == pytest.approx(0.25) and u[2] == pytest.approx(-0.6)
+    assert v[3] == pytest.approx(0.25) and u[3] == pytest.approx(0.6)
+    v2, u2 = plain.step(far, 0.0, near)
+    assert u2[0] == pytest.approx(0.6 - 8.6)                           # without it: turn away
+    np.testing.assert_array_equal(v2, v)
+    np.testing.assert_array_equal(u2[1:], u[1:])
+
+
+def test_ring_hold_is_a_validated_bool():
+    from robotarium_agg.core.errors import ValueRangeError
+    with pytest.raises(ValueRangeError, match="ring_hold: expected a bool, got str 'yes'"):
+        TightParams(0.75, 0.25, ring_hold="yes")  # type: ignore[arg-type]
+    assert TightParams(0.75, 0.25, ring_hold=np.bool_(True)).ring_hold is True
+
+
+def test_ring_hold_rest_states_theory_vs_rollout():
+    """Docstring, stability point 2: with the ring hold, an agent at rest inside R_th has a
+    neighbour within d_b in its near cone.  Rollout: the ring scenario on the testbed gains
+    (TIGHT_GTERNAL holds), an Euler unicycle world at the testbed step, no drive-in."""
+    from robotarium_agg.core.gains import ROBOTARIUM_GTERNAL
+    from robotarium_agg.core.sensing import sense
+    from robotarium_agg.core.tight_law import TIGHT_GTERNAL
+    from robotarium_agg.robotarium.adapter import AggregationAdapter
+    from robotarium_agg.robotarium.platform import TESTBED
+    from robotarium_agg.robotarium.scenarios import make_scenario
+
+    class Euler:
+        time_step = TESTBED.time_step
+
+        def __init__(self, poses):
+            self.poses = np.array(poses, dtype=float)
+            self.v = np.zeros((2, self.poses.shape[1]))
+
+        def get_poses(self):
+            return self.poses.copy()
+
+        def set_velocities(self, ids, v=None):
+            self.v = np.array(v if v is not None else ids, dtype=float)
+
+        def step(self):
+            dt, p, (v, w) = TESTBED.time_step, self.poses, self.v
+            p[0] += dt * v * np.cos(p[2])
+            p[1] += dt * v * np.sin(p[2])
+            p[2] = np.arctan2(np.sin(p[2] + dt * w), np.cos(p[2] + dt * w))
+
+    assert TIGHT_GTERNAL.ring_hold
+    sc = make_scenario("ring", seed=105, gains=ROBOTARIUM_GTERNAL)
+
+    def rollout(params, check_rest):
+        world = Euler(sc.initial_poses)
+        ctrl = TightController(sc.gains, sc.n, params, dt=TESTBED.time_step)
+        ad = AggregationAdapter(world, sc.gains, sc.n, target=sc.target, obstacles=sc.obstacles,
+                                enter_ring=sc.enter_ring, controller=ctrl)
+        near_model = near_sensor(ad.model, params.near_range, params.near_half_angle)
+        held = 0
+        for _ in range(round(90.0 / TESTBED.time_step)):
+            rec = ad.step()
+            if check_rest:
+                x = world.poses
+                r = np.hypot(x[0] - sc.target[0], x[1] - sc.target[1])
+                rest = ((np.abs(rec.sent[0]) < 1e-12) & (np.abs(rec.sent[1]) < 1e-12)
+                        & (r < sc.gains.R_th))
+                if rest.any():
+                    assert sense(rec.poses, near_model).in_fov[rest].all()
+                    held += int(rest.sum())
+        r = np.hypot(world.poses[0] - sc.target[0], world.poses[1] - sc.target[1])
+        return int((r <= sc.gains.R_th).sum()), held
+
+    inside_hold, held = rollout(TIGHT_GTERNAL, True)
+    assert held > 0                                    # the hold happened in this run
+    inside_plain, _ = rollout(dataclasses.replace(TIGHT_GTERNAL, ring_hold=False), False)
+    assert inside_hold > inside_plain                  # 17 against 12 of 20 at 90 s (seed 105)

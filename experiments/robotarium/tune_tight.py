@@ -1,6 +1,7 @@
 """Tune the tight law's near range d_b on the ring scenario (20 robots), without rps.
 
     python experiments/robotarium/tune_tight.py --near-range 0.23 --seeds 101,102,103,104
+    python experiments/robotarium/tune_tight.py --near-range 0.23 --ring-hold --seeds 101,102
 
 The package's Robotarium adapter drives :class:`~robotarium_agg.core.tight_law.TightController`
 on an Euler unicycle world with the testbed's step (0.033 s), from the scenario's initial poses
@@ -41,7 +42,8 @@ class EulerUnicycles:
         p[2] = np.arctan2(np.sin(p[2] + dt * w), np.cos(p[2] + dt * w))
 
 
-def run(seed: int, near_range: float, creep_speed: float, duration: float) -> tuple[int, float]:
+def run(seed: int, near_range: float, creep_speed: float, duration: float,
+        ring_hold: bool = False) -> tuple[int, float]:
     """(robots inside R_th at the end, closest centre distance over the run [m])."""
     from robotarium_agg.core.gains import ROBOTARIUM_GTERNAL
     from robotarium_agg.core.tight_law import TightController, TightParams
@@ -51,7 +53,8 @@ def run(seed: int, near_range: float, creep_speed: float, duration: float) -> tu
     sc = make_scenario("ring", seed=seed, gains=ROBOTARIUM_GTERNAL)
     world = EulerUnicycles(sc.initial_poses)
     ctrl = TightController(sc.gains, sc.n, TightParams(near_range=near_range,
-                                                       creep_speed=creep_speed),
+                                                       creep_speed=creep_speed,
+                                                       ring_hold=ring_hold),
                            dt=world.time_step)
     ad = AggregationAdapter(world, sc.gains, sc.n, target=sc.target, obstacles=sc.obstacles,
                             enter_ring=sc.enter_ring, controller=ctrl)
@@ -71,13 +74,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--near-range", type=float, required=True, help="d_b [m]")
     ap.add_argument("--creep-speed", type=float, default=0.1, help="v_c [m/s]")
     ap.add_argument("--duration", type=float, default=180.0, help="controller time [s]")
+    ap.add_argument("--ring-hold", action="store_true",
+                    help="blocked robots inside R_th hold their heading (TightParams.ring_hold)")
     ap.add_argument("--seeds", default="101,102,103,104")
     a = ap.parse_args(argv)
     inside = []
     for s in (int(x) for x in a.seeds.split(",")):
-        n_in, closest = run(s, a.near_range, a.creep_speed, a.duration)
+        n_in, closest = run(s, a.near_range, a.creep_speed, a.duration, a.ring_hold)
         inside.append(n_in)
-        print(f"d_b={a.near_range} v_c={a.creep_speed} seed={s} inside={n_in} "
+        print(f"d_b={a.near_range} v_c={a.creep_speed} ring_hold={a.ring_hold} seed={s} inside={n_in} "
               f"closest={closest:.4f}", flush=True)
     print(f"mean inside {np.mean(inside):.2f}")
     return 0

@@ -41,6 +41,15 @@ the agents do not stop at ``R_th`` but creep on towards O until blocked, so the 
 the centre, and a lone agent's homing orbit has radius ``v_c / kappa`` instead of
 ``v_bar / kappa`` (Lemma 1).
 
+**Ring hold** (option ``TightParams.ring_hold``, on in ``TIGHT_GTERNAL``): inside the ring a
+BLOCKED agent keeps its heading, ``u = 0`` at ``v = 0``, instead of turning away, and creeps on
+as soon as its near cone clears.  Without it a blocked agent in the ring spins away and homes
+again on an orbit of radius ``v_c / kappa`` (0.25 m on the testbed gains): the 20 robots of
+the ring scenario never come to rest, stay about ``d_c`` apart and drift off-centre (mean
+14.6 of 20 inside R_th = 0.6 m on the tuning seeds, against 18.4 with the hold; the numbers
+are at ``TIGHT_GTERNAL``).  With it the ring fills like a queue: an agent that reaches the
+packed part waits behind it, facing inwards.
+
 Conditions (the analogues of (7)-(9); :class:`TightParams` checks the first two):
 
 * ``lam > (v_bar^2 - v_c^2) / (d_c - d_b)``: two agents that meet at ``d_c`` are both down to
@@ -62,12 +71,19 @@ Stability (in the style of Theorem 1, what holds and what breaks):
    (non-increasing ``V`` at successive entries) holds only for entries through the cone edge.
    **This is where the paper's proof does not carry over**: an agent can enter BLOCKED head-on.
 2. What we can state: an agent is at rest (``v = 0``) only while something is in its cone within
-   ``d_b``.  An agent that stays blocked forever spins (|u| >= k - beta > 0), so at every heading
+   ``d_b``.  Outside the ring (and everywhere without the ring hold) an agent that stays
+   blocked forever spins (|u| >= k - beta > 0), so at every heading
    its 2 delta_c cone holds a neighbour within ``d_b``: it has at least ``ceil(pi / delta_c)``
    = 3 neighbours within ``d_b`` (for delta_c = 85 deg), i.e. it sits inside the packed
    aggregate.  Every other agent homes at ``v >= v_c > 0``.  So the resting states are packings
    with nearest-neighbour spacing below ``d_b`` (C2 at spacing ``d_b`` instead of ``~d_c``), and
-   no agent rests on the aggregate's rim.  We do not prove that the swarm reaches such a state
+   no agent rests on the aggregate's rim outside the ring.  With the ring hold, an agent may also
+   rest inside the ring facing one neighbour within ``d_b`` (it does not spin); that neighbour
+   is at rest too or moves on, and then the holding agent creeps after it.  So at rest every
+   agent in the ring faces a neighbour within ``d_b`` (or, outside the ring, has one on every
+   heading): spacing below ``d_b`` again, now with agents on the rim of the packed part allowed
+   to rest where they face inwards.  We do not prove that the ring fills; the tuning runs
+   above are the evidence.  We do not prove that the swarm reaches such a state
    (it can circulate: creeping agents on the rim can orbit), only that it cannot rest elsewhere.
 3. Collision avoidance holds under the two conditions above for agents that see each other.  A
    FREE agent closing side-on from outside its neighbour's cone (the paper's blind spot) is
@@ -134,6 +150,10 @@ class TightParams:
         Deceleration in CAUTION [m/s^2]; ``None`` = the gains' ``lam`` (eq. 6).
     near_half_angle : float
         Half-angle of the near cone [rad], in (0, pi/2]; default pi/2.
+    ring_hold : bool
+        Inside the target ring a BLOCKED agent holds its heading (``u = 0`` at ``v = 0``) and
+        waits for its near cone to clear, instead of turning away (module docstring, "ring
+        hold"); outside the ring nothing changes.  Default ``False`` (the law as first built).
     """
 
     near_range: float
@@ -141,6 +161,7 @@ class TightParams:
     ring_cap: bool = True
     brake_rate: float | None = None
     near_half_angle: float = math.pi / 2
+    ring_hold: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "near_range", positive(self.near_range, "near_range"))
@@ -149,6 +170,11 @@ class TightParams:
             raise ValueRangeError(f"near_half_angle: expected a half-angle in (0, pi/2] rad, got {a}")
         object.__setattr__(self, "near_half_angle", a)
         object.__setattr__(self, "creep_speed", positive(self.creep_speed, "creep_speed"))
+        for name in ("ring_cap", "ring_hold"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueRangeError(f"{name}: expected a bool, got "
+                                      f"{type(getattr(self, name)).__name__} {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
         if self.brake_rate is not None:
             object.__setattr__(self, "brake_rate", positive(self.brake_rate, "brake_rate"))
 
@@ -187,8 +213,10 @@ TIGHT_PAPER_SCALE = TightParams(near_range=0.75, creep_speed=0.6)
 #: = 0.0066 m.  d_b = 0.23 m was chosen on tuning seeds 101-104 of the ring scenario (20 robots,
 #: 180 s, an Euler unicycle world without the drive-in, ``experiments/robotarium/tune_tight.py
 #: --near-range D``): inside R_th = 0.6 m at the end, mean 15.5 of 20 with d_b = 0.23 m (closest
-#: centres 0.224 m), 13.75 with 0.25 m (0.244 m).
-TIGHT_GTERNAL = TightParams(near_range=0.23, creep_speed=0.1)
+#: centres 0.224 m), 13.75 with 0.25 m (0.244 m).  The ring hold was chosen on tuning seeds
+#: 101-112 the same way (``--near-range 0.23 [--ring-hold]``): mean 18.42 of 20 inside R_th
+#: with it (16-20, closest centres 0.224 m), 14.58 without (12-17).
+TIGHT_GTERNAL = TightParams(near_range=0.23, creep_speed=0.1, ring_hold=True)
 
 
 def caution_speed(t: float, t_e: FloatArray, v_e: FloatArray, lam: float | FloatArray,
@@ -202,7 +230,7 @@ def tight_law(mode: NDArray[np.int8], t_switch: FloatArray, v_switch: FloatArray
               inside_target: NDArray[np.bool_], near_in_fov: NDArray[np.bool_], near_sgn_delta: NDArray[np.int8], t: float,
               v_max: FloatArray, kappa: FloatArray, beta: FloatArray, k: FloatArray,
               lam: FloatArray, recovery_rate: FloatArray, creep_speed: float,
-              ring_cap: bool = True
+              ring_cap: bool = True, ring_hold: bool = False
               ) -> tuple[NDArray[np.int8], FloatArray, FloatArray, FloatArray, FloatArray]:
     """One update of the tight law (module docstring) from the sign measurements, pure arrays.
 
@@ -215,6 +243,8 @@ def tight_law(mode: NDArray[np.int8], t_switch: FloatArray, v_switch: FloatArray
     [m/s], turn rates [rad/s], ``lam`` [m/s^2] (the CAUTION deceleration), ``creep_speed``
     ``v_c`` [m/s].  ``t_switch`` and ``v_switch`` (entry time and speed of the current mode)
     are updated in place, as in :func:`~robotarium_agg.core.controller.switched_law`.
+    ``ring_hold``: inside the ring a BLOCKED agent keeps its heading (``u = 0``) instead of
+    turning away (:class:`TightParams`).
 
     Returns ``(mode, t_switch, v_switch, v, u)``.
     """
@@ -230,6 +260,8 @@ def tight_law(mode: NDArray[np.int8], t_switch: FloatArray, v_switch: FloatArray
         v = np.where(inside_target, np.minimum(v, creep_speed), v)
     u = np.where(free | caution, free_turn_rate(sgn_theta_dot, kappa),
                  engaged_turn_rate(sgn_theta_dot, near_sgn_delta, beta, k))
+    if ring_hold:
+        u = np.where(inside_target & (target_mode == BLOCKED), 0.0, u)
     return target_mode, t_switch, v_switch, v, u
 
 
@@ -296,6 +328,6 @@ class TightController:
             s.mode, s.t_switch, s.v_switch, s.v, meas.sgn_theta_dot, meas.in_fov,
             meas.inside_target, near.in_fov, near.sgn_delta, t, g.v_max, g.kappa, g.beta, g.k,
             self.params.lam(g.lam), g.recovery_rate, self.params.creep_speed,
-            self.params.ring_cap)
+            self.params.ring_cap, self.params.ring_hold)
         s.v = v
         return np.stack([v, u])

@@ -105,7 +105,7 @@ def _tight_params() -> dict[str, str]:
     p: tight_law.TightParams = getattr(tight_law, TIGHT_PARAMS_NAME)
     return {"params_name": TIGHT_PARAMS_NAME, "near_range": repr(p.near_range),
             "near_half_angle": repr(p.near_half_angle), "creep_speed": repr(p.creep_speed),
-            "ring_cap": repr(bool(p.ring_cap)),
+            "ring_cap": repr(bool(p.ring_cap)), "ring_hold": repr(bool(p.ring_hold)),
             "lam": 'g["lam"]' if p.brake_rate is None else f"np.full(N, {p.brake_rate!r})"}
 
 
@@ -157,14 +157,15 @@ METHODS: dict[str, SubmissionMethod] = {
     "tight": SubmissionMethod(
         title="The tight sign-only law (ours; robotarium_agg/core/tight_law.py):\n"
               "the paper's measurements plus a near cone (d_b, pi/2); brake to a creep, stop at\n"
-              "d_b; inside R_th robots creep at v_c and never stop (ENTER_RING is not used).",
+              "d_b; inside R_th robots creep at v_c, and one blocked there holds its heading\n"
+              "(ring hold) until its near cone clears (ENTER_RING is not used).",
         wanted=(("core.sensing", "edge_signs"), ("core.tight_law", "tight_law"), *_COMMON),
         params=_tight_params,
         setup='''\
     g = {name: np.full(N, value) for name, value in GAINS.items()}
     # the law's own parameters: $params_name of robotarium_agg/core/tight_law.py
     near_range, near_half_angle = np.full(N, $near_range), np.full(N, $near_half_angle)
-    creep_speed, ring_cap = $creep_speed, $ring_cap
+    creep_speed, ring_cap, ring_hold = $creep_speed, $ring_cap, $ring_hold
     law = [g["v_max"], g["kappa"], g["beta"], g["k"], $lam, g["recovery_rate"]]
     tight_mode = np.full(N, FREE, dtype=np.int8)
     t_switch, v_switch, v = np.zeros(N), g["v_max"].copy(), g["v_max"].copy()
@@ -175,7 +176,7 @@ METHODS: dict[str, SubmissionMethod] = {
                           len(OBSTACLES) + 4)
         tight_mode, t_switch, v_switch, v, u = tight_law(
             tight_mode, t_switch, v_switch, v, signs[0], signs[1], signs[3], near[1], near[2], t,
-            *law, creep_speed, ring_cap)
+            *law, creep_speed, ring_cap, ring_hold)
         # shown and logged as the paper's modes (CAUTION homes like FREE; BLOCKED = ENGAGED)
         mode = np.where(tight_mode == CAUTION, FREE, tight_mode).astype(np.int8)
         dxu = np.stack(scale_to_wheels(v, u, *WHEELS))
