@@ -58,6 +58,8 @@ TIGHT: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polish": True, "max_
 RPS_TOL = 1e-6
 #: OSQP vs cvxpy/Clarabel (Clarabel's default gap tolerance is 1e-8).
 SOLVER_TOL = 1e-6
+#: The exact centralized solvers without a fallback solver, each certified by its KKT residual.
+EXACT = ["components", "dense_active_set", "interior_point"]
 #: Constraint-satisfaction tolerance in m/s (OSQP eps_abs 1e-9, rows of size <= 0.4 m/s).
 FEAS_TOL = 1e-7
 
@@ -182,6 +184,12 @@ def test_matches_rps_v1_single_integrator(rps_v1_tight, n):
         assert res.n_candidate_pairs == n * (n - 1) // 2  # all pairs, as rps
         assert res.n_active_pairs > 0  # the comparison exercises active constraints
         worst = max(worst, float(np.max(np.abs(u - u_rps))))
+        for solver in EXACT:  # the exact solvers on the same QP
+            exact = SparseBarrier(safety_radius=R, barrier_gain=GAMMA, v_max=VMAX,
+                                  speed_limit="none", solver=solver)
+            u_ex = exact(x, u_nom)
+            assert exact.last_result is not None and exact.last_result.kkt_residual <= 1e-10
+            worst = max(worst, float(np.max(np.abs(u_ex - u_rps))))
     assert worst <= RPS_TOL
 
 
@@ -783,13 +791,14 @@ def _kkt_ok(bar: SparseBarrier) -> BarrierResult:
     return res
 
 
+@pytest.mark.parametrize("solver", EXACT)
 @pytest.mark.parametrize("speed_limit", ["octagon", "box", "none"])
 @pytest.mark.parametrize("walls", [False, True])
-def test_components_matches_cvxpy(speed_limit, walls):
+def test_components_matches_cvxpy(speed_limit, walls, solver):
     pytest.importorskip("cvxpy")
     params, kw = params_and_options(speed_limit, walls)
     for x, u_nom in mixed_scenes(700):
-        bar = SparseBarrier(**kw, solver="components")
+        bar = SparseBarrier(**kw, solver=solver)
         u = bar(x, u_nom)
         res = _kkt_ok(bar)
         assert res.max_violation <= 1e-9
@@ -799,13 +808,14 @@ def test_components_matches_cvxpy(speed_limit, walls):
         assert kkt_residual(x, u_nom, u, params) <= 1e-6
 
 
-def test_components_exact_on_a_dense_jammed_scene():
+@pytest.mark.parametrize("solver", EXACT)
+def test_components_exact_on_a_dense_jammed_scene(solver):
     """On the dense mutual-approach grid (one component, as many active rows as velocities):
     equal to tight OSQP, the KKT residual reported, no fallback, along a short trajectory."""
     from robotarium_agg.baselines.barrier import dense_partner_scene, partner_velocity
 
     x, partner = dense_partner_scene(64, seed=3)
-    bar = SparseBarrier(solver="components")
+    bar = SparseBarrier(solver=solver)
     for _ in range(3):
         u_nom = partner_velocity(x, partner, VMAX)
         u = bar(x, u_nom)
@@ -818,17 +828,18 @@ def test_components_exact_on_a_dense_jammed_scene():
     assert bar.counters.solver_fallbacks == 0 and bar.counters.fallbacks == 0
 
 
-def test_components_warm_equals_cold_and_splits_components():
+@pytest.mark.parametrize("solver", EXACT)
+def test_components_warm_equals_cold_and_splits_components(solver):
     x = grid_scene(80, np.random.default_rng(17), spacing=0.45, jitter=0.05)
-    warm = SparseBarrier(solver="components")
+    warm = SparseBarrier(solver=solver)
     for k in range(10):
         u_nom = straight_line_velocity(x, np.zeros(2), v_max=VMAX)
         u = warm(x, u_nom)
         _kkt_ok(warm)
-        if k == 0:  # spacing near the pair radius: many small components
+        if k == 0 and solver == "components":  # spacing near the pair radius: small components
             n_comp, worked = warm._backend.last_components  # type: ignore[union-attr]
             assert 5 < n_comp < 80 and worked <= n_comp
-        u_cold = SparseBarrier(solver="components")(x, u_nom)
+        u_cold = SparseBarrier(solver=solver)(x, u_nom)
         assert np.max(np.abs(u - u_cold)) <= 1e-8
         x = x + 0.033 * u
 
@@ -854,7 +865,7 @@ def test_decentralized_is_safe_and_no_closer_than_centralized():
         assert dec._backend.last_components[0] == x.shape[1]  # type: ignore[union-attr]
 
 
-@pytest.mark.parametrize("solver", ["components", "decentralized"])
+@pytest.mark.parametrize("solver", [*EXACT, "decentralized"])
 def test_components_infeasible_is_counted_and_warned(solver):
     x, u_nom = infeasible_scene()
     bar = SparseBarrier(barrier_gain=1e4, policy="zero", solver=solver)
@@ -865,11 +876,12 @@ def test_components_infeasible_is_counted_and_warned(solver):
     np.testing.assert_array_equal(u, 0.0)
 
 
-def test_components_needs_no_osqp(monkeypatch):
-    """The submission carries it: numpy and scipy only."""
+@pytest.mark.parametrize("solver", [*EXACT, "decentralized"])
+def test_components_needs_no_osqp(monkeypatch, solver):
+    """numpy and scipy only (a submission may carry them)."""
     monkeypatch.setitem(sys.modules, "osqp", None)
     x = grid_scene(20, np.random.default_rng(5), spacing=0.25)
-    bar = SparseBarrier(solver="components")
+    bar = SparseBarrier(solver=solver)
     bar(x, converging_nominal(x, np.random.default_rng(6)))
     _kkt_ok(bar)
 

@@ -195,3 +195,42 @@ def test_decentralized_coincident_agents_are_infeasible():
     res = bar.last_result
     assert res is not None and res.status == "infeasible" and "agent 0" in res.solver_status
     np.testing.assert_array_equal(u, 0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# The exact centralized solvers: dense active set (small swarms), interior point (dense scenes)
+# ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("solver", ["dense_active_set", "interior_point"])
+def test_exact_solvers_equal_components_on_dense_scene(solver):
+    """Same QP, same exact minimiser as projected Newton, KKT residual reported, no fallback."""
+    x, partner = dense_partner_scene(144, seed=6)
+    bar = SparseBarrier(solver=solver)
+    ref = SparseBarrier(solver="components")
+    for _ in range(3):
+        u_nom = partner_velocity(x, partner, VMAX)
+        u = bar(x, u_nom)
+        u_ref = ref(x, u_nom)
+        res = bar.last_result
+        assert res is not None and res.status == "solved" and res.accepted
+        assert res.kkt_residual <= 1e-10 and res.max_violation <= 1e-10
+        assert not res.solver_fallback
+        assert np.max(np.abs(u - u_ref)) <= 1e-8
+        x = x + 0.033 * u
+    assert bar.counters.fallbacks == 0
+
+
+@pytest.mark.parametrize("solver", ["decentralized", "dense_active_set", "interior_point"])
+def test_new_solvers_deterministic_and_name_bad_input(solver):
+    x, partner = dense_partner_scene(30, seed=2)
+    u_nom = partner_velocity(x, partner, VMAX)
+    np.testing.assert_array_equal(SparseBarrier(solver=solver)(x, u_nom),
+                                  SparseBarrier(solver=solver)(x, u_nom))
+    bar = SparseBarrier(solver=solver)
+    with pytest.raises(ShapeError, match="u_nom"):
+        bar(x, u_nom[:, :5])
+    bad = x.copy()
+    bad[0, 3] = np.nan
+    with pytest.raises(ValueRangeError, match="x"):
+        bar(bad, u_nom)

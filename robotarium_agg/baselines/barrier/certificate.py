@@ -39,6 +39,8 @@ from .constraints import (
 )
 from .cvxpy_solver import CvxpyBackend
 from .decentralized import DecentralizedBackend
+from .dense_active_set import DenseActiveSetBackend
+from .interior_point import InteriorPointBackend
 from .osqp_solver import OsqpBackend
 from .pairs import IntArray, all_pairs, candidate_pairs
 from .params import PAIR_MODES, POLICIES, SOLVERS, BarrierParams, choice
@@ -211,8 +213,16 @@ class SparseBarrier:
         self.active_set_max_iter = positive_int(active_set_max_iter, "active_set_max_iter")
         self.newton_max_iter = positive_int(newton_max_iter, "newton_max_iter")
         self._backend: (OsqpBackend | ActiveSetBackend | CvxpyBackend | ComponentNewtonBackend
-                        | DecentralizedBackend)
-        if self.solver == "components":
+                        | DecentralizedBackend | InteriorPointBackend | DenseActiveSetBackend)
+        if self.solver == "dense_active_set":
+            self._backend = DenseActiveSetBackend(G=self._G, c=self._c, tol=self.active_set_tol,
+                                                  max_iter=self.active_set_max_iter,
+                                                  newton_max_iter=self.newton_max_iter)
+        elif self.solver == "interior_point":
+            self._backend = InteriorPointBackend(tol=self.active_set_tol,
+                                                 polish_max_iter=self.newton_max_iter,
+                                                 v_bound=self.params.speed_bound)
+        elif self.solver == "components":
             self._backend = ComponentNewtonBackend(tol=self.active_set_tol,
                                                    max_iter=self.newton_max_iter)
         elif self.solver == "decentralized":
@@ -240,7 +250,8 @@ class SparseBarrier:
         """Forget the pair set, warm start and last good output (counters are kept)."""
         self._cache = None
         self._last_good = None
-        if isinstance(self._backend, (ActiveSetBackend, ComponentNewtonBackend)):
+        if isinstance(self._backend, (ActiveSetBackend, ComponentNewtonBackend,
+                                      DenseActiveSetBackend)):
             self._backend.forget()
 
     # -- pair set ---------------------------------------------------------------------------
@@ -309,7 +320,8 @@ class SparseBarrier:
             assert p.boundary_gain is not None  # set by BarrierParams
             lo, hi = wall_bounds(xa, p.boundary, p.safety_radius, p.boundary_gain)
         solver_fallback = False
-        if isinstance(self._backend, (OsqpBackend, ActiveSetBackend, ComponentNewtonBackend)):
+        if isinstance(self._backend, (OsqpBackend, ActiveSetBackend, ComponentNewtonBackend,
+                                      InteriorPointBackend)):
             lower, upper = row_bounds(pattern, b, self._c, lo, hi)
             u_prev = self._cache.u_prev
             x0 = None

@@ -1,0 +1,249 @@
+"""Exact back end for dense scenes: a sparse primal-dual interior-point method, then a Newton polish.
+
+numpy and scipy only. The centralized barrier QP of Wang, Ames, Egerstedt 2017 (ref. [37] of
+Shah & Vachhani, RA-L 2019) with one-sided rows ``C u <= d`` (m/s)::
+
+    minimise ||u - u_nom||^2 / 2   subject to   C u + w = d,  w >= 0
+
+is solved by Mehrotra's predictor-corrector interior-point method (Mehrotra, SIAM J. Optim.
+2(4), 1992; Nocedal and Wright, *Numerical Optimization*, 2nd ed., Alg. 16.4 for QPs) on the
+optimality conditions ``u - u_nom + C^T lam = 0``, ``C u + w - d = 0``, ``lam_k w_k = mu``.
+Eliminating ``lam`` and ``w``, each iteration factorizes the ``2N x 2N`` sparse SPD matrix
+``I + C^T diag(lam / w) C`` once (SuperLU, symmetric minimum-degree ordering) and solves it twice
+(predictor, corrector). Its pattern is fixed per pair set: each row contributes the outer
+product of its (at most 4) entries, so its values are one weighted ``bincount`` per iteration.
+Pair rows with ``b >= 2 V`` (``V`` the largest speed of the speed rows) are implied by the speed
+rows (``|-g^T (u_i - u_j)| <= 2 V``) and left out of the iteration.
+
+An interior-point method approaches the optimum but never reaches it: on the jammed scenes
+(more active rows than velocities, degenerate rows with ``lam = w = 0``) ``min(lam_k, w_k)`` only
+falls like ``sqrt(mu)``. The answer is made exact by a polish: Bertsekas' projected Newton on the
+dual (:func:`.dual_newton.projected_newton`, per connected component of the pair graph) started
+from the interior-point multipliers, which identifies the active set and solves the equality-constrained projection to the KKT (natural)
+residual ``max_k |min(lam_k, s_k)|`` of ``tol`` m/s, reported for every call.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ...core.validate import FloatArray
+from .components import _Layout, _spd_solve
+from .constraints import Pattern
+from .dual_newton import _DIVERGED, projected_newton
+from .results import RawSolve
+
+__all__ = ["InteriorPointBackend", "interior_point"]
+
+#: Fraction of the step to the boundary taken (Mehrotra's eta).
+_TO_BOUNDARY = 0.995
+#: A step shorter than this means round-off stalls the iteration.
+_STALL = 1e-8
+
+
+class _NormalPattern:
+    """Pattern of ``I + C^T diag(D) C`` for a CSR ``C``: ``values(D)`` gives its CSC data."""
+
+    def __init__(self, C: sp.csr_matrix) -> None:
+        n = C.shape[1]
+        lens = np.diff(C.indptr)
+        rows_of = np.repeat(np.arange(C.shape[0]), lens)
+        # every ordered pair of entries (p, q) of the same row: one term of the product
+        parts_p, parts_q = [], []
+        for ln in np.unique(lens):
+            if ln == 0:
+                continue
+            rows = np.flatnonzero(lens == ln)
+            base = C.indptr[rows]
+            a, b = np.meshgrid(np.arange(ln), np.arange(ln), indexing="ij")
+            parts_p.append((base[:, None] + a.ravel()[None, :]).ravel())
+            parts_q.append((base[:, None] + b.ravel()[None, :]).ravel())
+        p = np.concatenate(parts_p) if parts_p else np.zeros(0, dtype=np.int64)
+        q = np.concatenate(parts_q) if parts_q else np.zeros(0, dtype=np.int64)
+        ci, cj = C.indices[p].astype(np.int64), C.indices[q].astype(np.int64)
+        diag = np.arange(n, dtype=np.int64)
+        key = np.concatenate([ci * n + cj, diag * n + diag])
+        uniq, inv = np.unique(key, return_inverse=True)
+        self.p, self.q = p, q
+        self.term_row = rows_of[p]
+        self.inv = inv
+        self.n_terms = len(p)
+        self.nnz = len(uniq)
+        self.rows = (uniq // n).astype(np.int32)
+        self.cols = (uniq % n).astype(np.int32)
+        # CSC (column-major: uniq sorted by ci * n + cj is row-major; the matrix is symmetric,
+        # so the same arrays read as CSC of the transpose, i.e. of itself)
+        self.indptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(self.rows, minlength=n), out=self.indptr[1:])
+        self.n = n
+        self.ones = np.ones(n)
+
+    def matrix(self, data: FloatArray, D: FloatArray) -> sp.csc_matrix:
+        """``I + C^T diag(D) C`` for the CSR data ``data`` of ``C``."""
+        w = D[self.term_row] * data[self.p] * data[self.q]
+        vals = np.bincount(self.inv, weights=np.concatenate([w, self.ones]), minlength=self.nnz)
+        # copies of the index arrays: the caller may drop zeros in place
+        return sp.csc_matrix((vals, self.cols.copy(), self.indptr.copy()), shape=(self.n, self.n))
+
+
+def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
+                   normal: Callable[[FloatArray], sp.csc_matrix], *, mu_tol: float = 1e-11,
+                   res_tol: float = 1e-10, max_iter: int = 60
+                   ) -> tuple[FloatArray, FloatArray, FloatArray, int, bool]:
+    """Mehrotra predictor-corrector on ``min |u - u_nom|^2/2, C u <= d`` (see module docstring).
+
+    ``normal(D)`` returns ``I + C^T diag(D) C`` (CSC). Returns ``(u, lam, w, iterations,
+    converged)``; ``converged`` when the complementarity ``mu = lam^T w / m`` is below
+    ``mu_tol`` and the residuals below ``res_tol`` (m/s).
+    """
+    m = C.shape[0]
+    u = u_nom.copy()
+    if m == 0:
+        return u, np.zeros(0), np.zeros(0), 0, True
+    w = np.maximum(d - C @ u, 0.0) + 0.1
+    lam = np.full(m, 0.1)
+    it = 0
+    converged = False
+    while it < max_iter:
+        r_d = u - u_nom + CT @ lam
+        r_p = C @ u + w - d
+        mu = float(lam @ w) / m
+        if mu <= mu_tol and max(np.max(np.abs(r_d)), np.max(np.abs(r_p))) <= res_tol:
+            converged = True
+            break
+        it += 1
+        D = lam / w
+        K = normal(D)
+        try:
+            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+        except RuntimeError:  # singular: cannot happen for I + PSD, but do not hide it
+            break
+
+        solve = lu.solve
+        du, dlam, dw = _direction(C, CT, solve, D, r_d, r_p, lam, w, -lam * w)
+        alpha = _step(lam, dlam, w, dw, 1.0)
+        mu_aff = float((lam + alpha * dlam) @ (w + alpha * dw)) / m
+        sigma = (mu_aff / mu) ** 3
+        du, dlam, dw = _direction(C, CT, solve, D, r_d, r_p, lam, w,
+                                  -lam * w - dlam * dw + sigma * mu)
+        alpha = _step(lam, dlam, w, dw, _TO_BOUNDARY)
+        if not (alpha > _STALL and np.all(np.isfinite(du)) and np.all(np.isfinite(dlam))):
+            break  # round-off floor reached: keep the last iterate, the polish finishes
+        u += alpha * du
+        lam += alpha * dlam
+        w += alpha * dw
+    return u, lam, w, it, converged
+
+
+def _direction(C: sp.csr_matrix, CT: sp.csr_matrix, solve: Callable[[FloatArray], FloatArray],
+               D: FloatArray, r_d: FloatArray, r_p: FloatArray, lam: FloatArray, w: FloatArray,
+               r_c: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Newton direction ``(du, dlam, dw)`` for complementarity target ``lam w + dlam dw = r_c``."""
+    du = solve(-r_d - CT @ (D * r_p + r_c / w))
+    dlam = D * (C @ du + r_p) + r_c / w
+    dw = (r_c - w * dlam) / lam
+    return du, dlam, dw
+
+
+def _step(lam: FloatArray, dlam: FloatArray, w: FloatArray, dw: FloatArray, eta: float) -> float:
+    """Largest ``alpha`` in (0, 1] keeping ``lam, w > 0`` (times ``eta``)."""
+    alpha = 1.0
+    neg = dlam < 0.0
+    if np.any(neg):
+        alpha = min(alpha, eta * float(np.min(-lam[neg] / dlam[neg])))
+    neg = dw < 0.0
+    if np.any(neg):
+        alpha = min(alpha, eta * float(np.min(-w[neg] / dw[neg])))
+    return alpha
+
+
+class InteriorPointBackend:
+    """Interior point, then projected-Newton polish, on the centralized barrier QP (see module).
+
+    Parameters
+    ----------
+    tol : float
+        KKT (natural) residual in m/s at which the answer counts as solved.
+    max_iter : int
+        Interior-point iterations at most.
+    polish_max_iter : int
+        Projected-Newton iterations of the polish at most.
+    v_bound : float
+        Largest speed the speed rows admit, m/s (``inf`` without speed rows).
+    """
+
+    def __init__(self, *, tol: float, max_iter: int = 60, polish_max_iter: int = 50,
+                 v_bound: float = float("inf"), delta: float = 1e-10) -> None:
+        self.tol = tol
+        self.max_iter = max_iter
+        self.polish_max_iter = polish_max_iter
+        self.v_bound = v_bound
+        self.delta = delta
+        self.fallbacks = 0  # never incremented: there is no fallback solver
+        self._layout: _Layout | None = None
+        self._normal: _NormalPattern | None = None
+        #: KKT residual of the last call's answer (m/s), and its iterations (IPM, polish).
+        self.last_kkt = float("nan")
+        self.last_iterations = (0, 0)
+
+    def forget(self) -> None:
+        """Nothing is carried between calls but the per-pattern layout."""
+
+    def solve(self, pattern: Pattern, data: FloatArray, lower: FloatArray, upper: FloatArray,
+              q: FloatArray, rebuilt: bool, x0: FloatArray | None) -> RawSolve:
+        """Solve the QP; same arguments as :meth:`.OsqpBackend.solve` (``x0`` unused)."""
+        t0 = time.perf_counter()
+        lay = self._layout
+        if lay is None or lay.pattern is not pattern:
+            lay = _Layout(pattern, lower, upper, False)
+            self._layout = lay
+            self._normal = None
+        C = lay.matrix(data)
+        CT = C.T.tocsr()
+        d = lay.bounds(lower, upper)
+        u_nom = -q
+        if np.any((np.diff(C.indptr) == 0) & (d < 0)):  # 0 <= d < 0: coincident agents
+            return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
+                            "(coincident agents)", iterations=0,
+                            solve_time=time.perf_counter() - t0)
+        # rows the iteration keeps: all but the pair rows implied by the speed rows
+        keep = np.flatnonzero(~((lay.src < lay.m) & (d >= 2.0 * self.v_bound)))
+        if self._normal is None:
+            self._normal = _NormalPattern(C)
+        normal = self._normal
+        D_full = np.zeros(lay.n_rows)
+
+        def normal_matrix(D: FloatArray) -> sp.csc_matrix:
+            D_full[keep] = D
+            K = normal.matrix(C.data, D_full)
+            K.eliminate_zeros()  # the couplings of left-out rows
+            return K
+
+        Ck = C[keep]
+        u, lam_k, _, it, _ = interior_point(Ck, Ck.T.tocsr(), d[keep], u_nom, normal_matrix,
+                                            max_iter=self.max_iter)
+        lam = np.zeros(lay.n_rows)
+        lam[keep] = np.maximum(lam_k, 0.0)
+        lam, u, comp_res, it2, _, diverged = projected_newton(
+            C, CT, d, u_nom, lam, lay.row_comp, lay.var_comp, lay.n_comp, tol=self.tol,
+            max_iter=self.polish_max_iter, delta_min=self.delta, spd_solve=_spd_solve)
+        self.last_iterations = (it, it2)
+        if diverged:
+            return RawSolve(u=None, status="infeasible",
+                            solver_status=f"polish: multipliers beyond {_DIVERGED:g} "
+                            "(dual unbounded: infeasible rows)", iterations=it + it2,
+                            solve_time=time.perf_counter() - t0)
+        kkt = float(np.max(comp_res, initial=0.0))
+        self.last_kkt = kkt
+        n = pattern.n_agents
+        status = "solved" if kkt <= self.tol else "inaccurate"
+        note = (f"interior point: {it} iterations, polish {it2}, KKT residual {kkt:.2e} m/s")
+        return RawSolve(u=u.reshape(n, 2).T.copy(), status=status, solver_status=note,
+                        iterations=it + it2, solve_time=time.perf_counter() - t0,
+                        kkt_residual=kkt)
