@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from robotarium_agg.core import sensing
+from robotarium_agg.core import neighbours, sensing
 from robotarium_agg.core.errors import ValueRangeError
 from robotarium_agg.core.gains import TABLE_I_SIMULATION as G
 from robotarium_agg.core.neighbours import NeighbourList
@@ -115,3 +115,143 @@ def test_listed_kernel_bit_identical_with_unwrapped_headings(turns):
     for delta in (math.pi / 4, math.pi / 2, math.radians(85.0)):
         d_c, delta_c = np.full(n, 2.5), np.full(n, delta)
         _assert_same(*_both(xy, alpha, d_c, delta_c, NeighbourList(2.5, 1.0)))
+
+
+# --- the cell list ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("layout", ["random", "grid", "line", "clustered"])
+def test_cell_pairs_are_the_tree_pairs(layout):
+    """The cell list finds exactly the k-d tree's pairs (each once, i < j), on random points,
+    a grid with pairs at exactly the radius, points on one line and coincident clusters."""
+    rng = np.random.default_rng(["random", "grid", "line", "clustered"].index(layout))
+    for _ in range(6):
+        n = int(rng.integers(2, 3000 if layout in ("random", "line") else 600))
+        r = float(rng.choice([0.5, 1.0, 2.5]))
+        if layout == "random":
+            xy = rng.uniform(-30.0, 30.0, (2, n))
+        elif layout == "grid":
+            xy = np.round(rng.uniform(-10.0, 10.0, (2, n)) / r) * r   # offsets of r, r sqrt 2
+        elif layout == "line":
+            xy = np.vstack([rng.uniform(-50.0, 50.0, n), np.full(n, -0.0)])
+        else:
+            xy = rng.normal(0.0, 0.1, (2, n)).round(1) + rng.integers(0, 3, (2, n)) * 7.0
+        got = neighbours.cell_pairs(xy, r)
+        assert got is not None
+        gi, gj = got
+        assert np.all(gi < gj)
+        ti, tj = neighbours.tree_pairs(xy, r)
+        np.testing.assert_array_equal(np.sort(gi * n + gj), np.sort(ti * n + tj))
+
+
+def test_cell_pairs_decline_a_thin_spread_and_the_list_falls_back_to_the_tree():
+    xy = np.array([[0.0, 0.5, 1e6], [0.0, 0.0, 1e6]])
+    assert neighbours.cell_pairs(xy, 1.0) is None
+    nl = NeighbourList(1.0, 0.5)
+    i, j, _ = nl.pairs(xy)
+    assert (i.tolist(), j.tolist()) == ([0], [1])
+
+
+# --- the signs through cross products (sense_prepared with a neighbour list) -----------------
+
+
+def _tie_state(rng, n):
+    """Positions and headings with exact ties: grid offsets along headings at multiples of
+    45 deg (bearings 0, +-45 deg, 180 deg), agents at the target and on the ring, headings
+    pointing at or away from the target, coincident agents and signed zeros."""
+    xy = np.round(rng.uniform(-12.0, 12.0, (2, n)) * 2) / 2
+    alpha = np.round(rng.uniform(-math.pi, math.pi, n) / (math.pi / 4)) * (math.pi / 4)
+    k = n // 10
+    xy[:, :k] = 0.0                                          # at the target (R = 0)
+    xy[0, k:2 * k] = rng.choice([-5.0, 5.0, 0.0], k)         # on the ring R_th = 5 m
+    xy[1, k:2 * k] = np.where(xy[0, k:2 * k] == 0.0, 5.0, 0.0)
+    xy[:, 2 * k] = xy[:, 2 * k + 1]                          # coincident
+    xy[0, 3 * k:3 * k + 3] = -0.0
+    alpha[3 * k:4 * k] = np.arctan2(-xy[1, 3 * k:4 * k], -xy[0, 3 * k:4 * k])   # at the target
+    alpha[4 * k:5 * k] = np.arctan2(xy[1, 4 * k:5 * k], xy[0, 4 * k:5 * k])     # away from it
+    alpha[5 * k] = -0.0
+    return np.vstack([xy, alpha])
+
+
+def _assert_same_detail(got, want, what):
+    for name in ("nearest", "nearest_obstacle", "distance", "bearing", "theta", "R",
+                 "obstacle_distance"):
+        g, w = getattr(got, name), getattr(want, name)
+        assert g.dtype == w.dtype and g.shape == w.shape, f"{what}: {name}"
+        gv = g.view(np.int64) if g.dtype == np.float64 else g
+        wv = w.view(np.int64) if w.dtype == np.float64 else w
+        np.testing.assert_array_equal(gv, wv, err_msg=f"{what}: {name}")
+    for name in ("sgn_theta_dot", "in_fov", "sgn_delta", "inside_target"):
+        np.testing.assert_array_equal(getattr(got.measurements, name),
+                                      getattr(want.measurements, name), err_msg=f"{what}: {name}")
+
+
+@pytest.mark.parametrize("band", [None, 1.0])
+@pytest.mark.parametrize("case", ["random", "ties"])
+def test_listed_signs_equal_the_reference_bit_for_bit(case, band, monkeypatch):
+    """sense_prepared with a neighbour list (signs through cross products, bearing, theta and R
+    read lazily) against the reference (a k-d tree, every field computed), on a large random
+    set and on states full of exact ties; band=1.0 sends every agent through the exact
+    fallback."""
+    if band is not None:
+        monkeypatch.setattr(sensing, "_CROSS_BAND", band)
+    rng = np.random.default_rng(5 if case == "random" else 6)
+    for trial in range(8):
+        n = int(rng.integers(200, 3000)) if case == "random" else int(rng.integers(50, 600))
+        if case == "random":
+            p = np.vstack([rng.uniform(-40.0, 40.0, (2, n)), rng.uniform(-math.pi, math.pi, n)])
+        else:
+            p = _tie_state(rng, n)
+        per_agent = bool(trial % 2)
+        model = sensing.SensorModel(
+            d_c=rng.uniform(1.0, 3.0, n) if per_agent else 2.5,
+            delta_c=rng.choice([math.pi / 4, math.pi / 2, math.pi], n) if per_agent else 1.3,
+            R_th=5.0, target=(0.0, 0.0) if trial % 3 else (0.5, -0.5))
+        prep = sensing.prepare(model, n)
+        nl = NeighbourList(prep.d_c_max, 1.0)
+        for step in range(3):
+            got, got_mp = sensing.sense_prepared(p, prep, method="kdtree", min_pair=True,
+                                                 neighbours=nl)
+            assert isinstance(got, sensing._LazyDetail)
+            want, want_mp = sensing.sense_prepared(p, prep, method="kdtree", min_pair=True)
+            _assert_same_detail(got, want, f"{case} trial {trial} step {step}")
+            assert got_mp == want_mp
+            p = p.copy()
+            p[:2] += rng.normal(0.0, 0.05, (2, n))
+
+
+def test_listed_signs_fall_back_for_unwrapped_headings_and_obstacles():
+    from robotarium_agg.core.obstacles import ObstacleSet, Segment
+    rng = np.random.default_rng(8)
+    n = 300
+    p = np.vstack([rng.uniform(-20.0, 20.0, (2, n)), rng.uniform(-1e5, 1e5, n)])
+    prep = sensing.prepare(sensing.SensorModel(d_c=2.5, delta_c=1.0, R_th=5.0), n)
+    got, _ = sensing.sense_prepared(p, prep, method="kdtree", neighbours=NeighbourList(2.5, 1.0))
+    assert not isinstance(got, sensing._LazyDetail)
+    _assert_same_detail(got, sensing.sense_prepared(p, prep, method="kdtree")[0], "unwrapped")
+    p[2] = rng.uniform(-math.pi, math.pi, n)
+    obs = ObstacleSet([Segment((0.0, -5.0), (0.0, 5.0))])
+    got, _ = sensing.sense_prepared(p, prep, obs, method="kdtree",
+                                    neighbours=NeighbourList(2.5, 1.0))
+    assert not isinstance(got, sensing._LazyDetail)
+    _assert_same_detail(got, sensing.sense_prepared(p, prep, obs, method="kdtree")[0], "obstacles")
+
+
+def test_lazy_detail_reads_replaces_and_pickles_like_the_eager_one():
+    import dataclasses
+    import pickle
+    rng = np.random.default_rng(3)
+    n = 400
+    p = np.vstack([rng.uniform(-20.0, 20.0, (2, n)), rng.uniform(-math.pi, math.pi, n)])
+    prep = sensing.prepare(sensing.SensorModel(d_c=2.5, delta_c=1.0, R_th=5.0), n)
+    want, _ = sensing.sense_prepared(p, prep, method="kdtree")
+    for how in ("pickle", "replace"):
+        got, _ = sensing.sense_prepared(p, prep, method="kdtree",
+                                        neighbours=NeighbourList(2.5, 1.0))
+        if how == "pickle":
+            got = pickle.loads(pickle.dumps(got))
+        else:
+            got = dataclasses.replace(got, nearest=got.nearest.copy())
+        _assert_same_detail(got, want, how)
+    with pytest.raises(AttributeError):
+        _ = got.no_such_field

@@ -60,6 +60,8 @@ _EDGE_TOL = 1e-12  # rad: a bearing within this of delta_c counts as on the (inc
 #: back to the exact bearing: far above the ~1e-15 rounding of either computation.
 _COS_BAND = 1e-9
 _FIELDS = ("sgn_theta_dot", "in_fov", "sgn_delta", "inside_target")
+#: sgn by table: index 0 (False) -1, 1 (True) +1
+_SGN_PM = np.array([-1, 1], dtype=np.int8)
 _BIT_FIELDS = frozenset({"in_fov", "inside_target"})
 
 
@@ -182,7 +184,9 @@ class SensingDetail:
     virtual agent (``-1`` otherwise); ``distance`` [m] and ``bearing`` [rad] are NaN where nothing
     is in the cone.  ``theta`` [rad] and ``R`` [m] are the polar coordinates about O.
     ``obstacle_distance`` [m] is the distance to the closest obstacle, in the cone or not
-    (``inf`` without obstacles).
+    (``inf`` without obstacles).  A record from the neighbour-list path (the simulator's
+    default) computes ``bearing``, ``theta`` and ``R`` on first read, with the same values
+    (:func:`_sense_listed_signs`).
     """
 
     measurements: SignMeasurements
@@ -352,6 +356,9 @@ def sense_prepared(p: FloatArray, prep: PreparedSensor, obstacles: ObstacleSet |
         if neighbours.radius < prep.d_c_max:
             raise ValueRangeError(f"neighbours: expected a list of radius >= max(d_c) = "
                                   f"{prep.d_c_max} m, got {neighbours.radius} m")
+        if (obstacles is None or len(obstacles) == 0) and n > 0 and (
+                max(float(alpha.max()), -float(alpha.min())) <= _CROSS_ALPHA_MAX):
+            return _sense_listed_signs(xy, alpha, prep, neighbours, min_pair)
         a_idx, a_dist, a_bear, mp = _nearest_agent_listed(xy, alpha, d_c, delta_c, neighbours,
                                                           min_pair=min_pair)
     else:
@@ -368,6 +375,115 @@ def sense_prepared(p: FloatArray, prep: PreparedSensor, obstacles: ObstacleSet |
                            distance=np.where(in_fov, a_dist, np.nan),
                            bearing=np.where(in_fov, a_bear, np.nan), theta=theta, R=R,
                            obstacle_distance=obst_dist)
+    return detail, mp
+
+
+#: Relative band of the sign tests through cross products (:func:`_sense_listed_signs`): a
+#: sine within it of 0 (or a squared radius within it of R_th^2) is decided by the reference's
+#: own formula; far above the ~1e-15 rounding of either side.
+_CROSS_BAND = 1e-9
+#: An absolute floor of that band [m], so that subnormal offsets are decided exactly too.
+_CROSS_FLOOR = 1e-300
+#: Largest |heading| [rad] for the cross-product signs: the reference rounds ``alpha - theta``
+#: to ~ulp(|alpha|) (1.8e-12 rad at 1e4 rad), which must stay far inside the band.
+_CROSS_ALPHA_MAX = 1e4
+
+
+class _LazyDetail(SensingDetail):
+    """A :class:`SensingDetail` whose ``bearing``, ``theta`` and ``R`` are computed on first
+    read, from the operands the sensing kept (``_operands``: bit for bit the eager record's
+    values).  The controller never reads them; a log or a metric that does pays for them
+    then."""
+
+    def __getattr__(self, name: str) -> Any:
+        ops = self.__dict__.get("_operands")
+        if ops is None or name not in ("bearing", "theta", "R"):
+            raise AttributeError(name)
+        n, s, ex, ey, ed, alpha_s, rel = ops
+        if name == "bearing":
+            value = np.full(n, np.nan)
+            value[s] = _chosen_bearing(ex, ey, ed, alpha_s)
+        elif name == "theta":
+            value = np.arctan2(rel[1], rel[0])
+        else:
+            value = np.hypot(rel[0], rel[1])
+        self.__dict__[name] = value
+        return value
+
+
+def _radius_bounds(prep: PreparedSensor, neighbours: NeighbourList) -> tuple[FloatArray,
+                                                                            FloatArray]:
+    """``(R_th (1 - band))^2`` and ``(R_th (1 + band))^2`` [m^2] per agent, kept on
+    ``neighbours`` for this model (-1 and inf where R_th is too small for squares)."""
+    c = neighbours.radius_cache
+    if c is not None and c[0] is prep.R_th:
+        return c[1], c[2]
+    r = prep.R_th
+    ok = r >= 1e-100
+    lo2 = np.where(ok, (r * (1 - _CROSS_BAND)) ** 2, -1.0)
+    hi2 = np.where(ok, (r * (1 + _CROSS_BAND)) ** 2, np.inf)
+    if not r.flags.writeable:
+        neighbours.radius_cache = (r, lo2, hi2)
+    return lo2, hi2
+
+
+def _sense_listed_signs(xy: FloatArray, alpha: FloatArray, prep: PreparedSensor,
+                        neighbours: NeighbourList, min_pair: bool) -> tuple[SensingDetail, float]:
+    """:func:`sense_prepared` with a neighbour list and no obstacles, the signs through cross
+    products: the same record bit for bit, with ``bearing``, ``theta`` and ``R`` computed only
+    when read (:class:`_LazyDetail`).
+
+    With ``h = (cos alpha, sin alpha)``, the offset ``e`` of the chosen neighbour at distance
+    ``d`` and ``r`` the offset from the target:
+
+    * ``sgn(delta)``: ``sin(delta) d = h x e = cos(alpha) e_y - sin(alpha) e_x``;
+    * ``sgn(theta_dot)`` = ``sgn(sin(alpha - theta))``, and ``sin(alpha - theta) |r| =
+      r_x sin(alpha) - r_y cos(alpha)``;
+    * ``R <= R_th`` from ``r_x^2 + r_y^2`` against ``R_th^2 (1 -/+ band)^2``.
+
+    Each is decided this way only outside a relative band of :data:`_CROSS_BAND` around the
+    tie (a sine of 0, i.e. a bearing of 0 or pi, or a radius of R_th), far above the
+    ~1e-15 rounding of either computation; inside it, by the reference's formula (``atan2``,
+    the wrap, ``sin``, ``hypot``) on those agents.  So every sign and bit is the reference's.
+    The ``cos(alpha)`` and ``sin(alpha)`` serve the cone test too.
+    """
+    n = xy.shape[1]
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    idx, dist, s, ex, ey, ed, mp = _listed_choice(xy, alpha, prep.d_c, prep.delta_c, neighbours,
+                                                  min_pair=min_pair, cos_sin=(ca, sa))
+    in_fov = np.isfinite(dist)
+    sgn_d = np.zeros(n, dtype=np.int8)
+    alpha_s = alpha[s]
+    if len(s):
+        cr = ca[s] * ey - sa[s] * ex                      # d sin(delta)
+        pos = cr > 0
+        unsure = np.flatnonzero(np.abs(cr) <= _CROSS_BAND * ed + _CROSS_FLOOR)
+        if len(unsure):
+            pos[unsure] = _chosen_bearing(ex[unsure], ey[unsure], ed[unsure],
+                                          alpha_s[unsure]) >= 0
+        sgn_d[s] = _SGN_PM.take(pos.view(np.uint8))
+    rel = xy - prep.target[:, None]
+    rx, ry = rel[0], rel[1]
+    ct = rx * sa - ry * ca                                # |r| sin(alpha - theta)
+    pos_t = ct >= 0
+    unsure = np.flatnonzero(np.abs(ct) <= _CROSS_BAND * (np.abs(rx) + np.abs(ry))
+                            + _CROSS_FLOOR)
+    if len(unsure):
+        pos_t[unsure] = np.sin(alpha[unsure] - np.arctan2(ry[unsure], rx[unsure])) >= 0
+    sgn_td = _SGN_PM.take(pos_t.view(np.uint8))
+    lo2, hi2 = _radius_bounds(prep, neighbours)
+    r2 = rx * rx + ry * ry
+    inside = r2 <= lo2
+    unsure = np.flatnonzero((r2 > lo2) & (r2 <= hi2))
+    if len(unsure):
+        inside[unsure] = np.hypot(rx[unsure], ry[unsure]) <= prep.R_th[unsure]
+    meas = SignMeasurements._trusted(sgn_td, in_fov, sgn_d, inside)
+    detail = object.__new__(_LazyDetail)
+    detail.__dict__.update(measurements=meas, nearest=idx,
+                           nearest_obstacle=np.full(n, -1, dtype=np.int64),
+                           distance=np.where(in_fov, dist, np.nan),
+                           obstacle_distance=np.full(n, np.inf),
+                           _operands=(n, s, ex, ey, ed, alpha_s, rel))
     return detail, mp
 
 
@@ -597,15 +713,22 @@ def _closest(src: NDArray[np.int64], dst: NDArray[np.int64], d: FloatArray, dist
 
 
 def _listed_constants(d_c: FloatArray, delta_c: FloatArray,
-                      neighbours: NeighbourList) -> tuple[float, bool, FloatArray]:
-    """``max(d_c)`` [m], whether ``d_c`` is uniform, ``cos(delta_c + tol)`` (N,): computed once
-    per model and kept on ``neighbours`` while the model's arrays are read-only (a
-    :class:`PreparedSensor`'s are), the same values as computing them per call."""
+                      neighbours: NeighbourList) -> tuple[Any, ...]:
+    """``max(d_c)`` [m], whether ``d_c`` is uniform, and the cone's bounds on ``cos(delta)``,
+    ``cos(delta_c + tol) + band`` and ``cos(delta_c + tol) - band`` (floats if ``delta_c`` is
+    uniform, else (N,) arrays): computed once per model and kept on ``neighbours`` while the
+    model's arrays are read-only (a :class:`PreparedSensor`'s are), the same values as
+    computing them per call."""
     c = neighbours.model_cache
     if c is not None and c[0] is d_c and c[1] is delta_c:
-        return c[2], c[3], c[4]
+        return c[2:]
     d_c_max = float(d_c.max())
-    out = (d_c_max, bool(d_c.min() == d_c_max), np.cos(delta_c + _EDGE_TOL))
+    cos_edge = np.cos(delta_c + _EDGE_TOL)
+    lo: float | FloatArray = cos_edge + _COS_BAND
+    hi: float | FloatArray = cos_edge - _COS_BAND
+    if len(delta_c) and bool(delta_c.min() == delta_c.max()):
+        lo, hi = float(cos_edge[0] + _COS_BAND), float(cos_edge[0] - _COS_BAND)
+    out = (d_c_max, bool(d_c.min() == d_c_max), lo, hi)
     if not (d_c.flags.writeable or delta_c.flags.writeable):
         neighbours.model_cache = (d_c, delta_c, *out)
     return out
@@ -618,18 +741,49 @@ def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
 
     Bit-identical results: the same distances ``sqrt(dx**2 + dy**2)`` (``dx = x_j - x_i``,
     ``i < j``) and bearings, element by element, on a superset of the same pairs (listed pairs
-    beyond ``d_c`` fail the distance test). Bearings are computed only for directed pairs within
-    their source's range, and the list is reused across steps (no tree per step).
+    beyond ``d_c`` fail the distance test). Bearings are computed only for the neighbour each
+    agent chose (:func:`_listed_choice`), and the list is reused across steps (no tree per step).
+    """
+    n = xy.shape[1]
+    idx, dist, s_sel, ex, ey, ed, mp = _listed_choice(xy, alpha, d_c, delta_c, neighbours,
+                                                       min_pair=min_pair)
+    bear = np.full(n, np.nan)
+    bear[s_sel] = _chosen_bearing(ex, ey, ed, alpha[s_sel])
+    return idx, dist, bear, mp
+
+
+def _chosen_bearing(ex: FloatArray, ey: FloatArray, ed: FloatArray,
+                    alpha: FloatArray) -> FloatArray:
+    """The reference's bearing [rad] of offsets ``(ex, ey)`` at distances ``ed`` [m] seen from
+    headings ``alpha`` [rad]: ``wrap(atan2(ey, ex) - alpha)``, 0 for a coincident agent."""
+    return np.where(ed == 0, 0.0, _wrap(np.arctan2(ey, ex) - alpha))
+
+
+_ListedChoice = tuple[NDArray[np.int64], FloatArray, NDArray[np.int64], FloatArray, FloatArray,
+                      FloatArray, float]
+
+
+def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: FloatArray,
+                   neighbours: NeighbourList, *, min_pair: bool = False,
+                   cos_sin: tuple[FloatArray, FloatArray] | None = None) -> _ListedChoice:
+    """The closest agent in each cone from the neighbour list, before any bearing is computed.
+
+    Returns ``(idx, dist, s, ex, ey, ed, min_pair)``: ``idx`` (N,) the chosen agent or -1 and
+    ``dist`` (N,) its distance [m] or inf, as :func:`_nearest_agent_kdtree`; ``s`` the agents
+    that chose one and ``ex``, ``ey``, ``ed`` the offset [m] of the chosen from each and its
+    distance [m] (the reference's operands, bit for bit).  ``cos_sin``: ``cos(alpha)`` and
+    ``sin(alpha)`` if the caller has them (any accurate values: the cone test has a band).
     """
     n = xy.shape[1]
     idx = np.full(n, -1, dtype=np.int64)
     dist = np.full(n, np.inf)
-    bear = np.full(n, np.nan)
+    none = np.zeros(0, dtype=np.int64)
+    empty = np.zeros(0)
     if n < 2:
-        return idx, dist, bear, (math.inf if min_pair else math.nan)
+        return idx, dist, none, empty, empty, empty, (math.inf if min_pair else math.nan)
     i, j, bound = neighbours.pairs(xy)
     x, y = xy[0], xy[1]
-    d_c_max, uniform, cos_edge = _listed_constants(d_c, delta_c, neighbours)
+    d_c_max, uniform, lo, hi = _listed_constants(d_c, delta_c, neighbours)
     mp = math.nan
     d1 = dx1 = dy1 = np.zeros(0)
     if len(i):
@@ -648,9 +802,9 @@ def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
     # pairs within the largest range first, then each direction within its source's range
     near = np.flatnonzero(d1 <= d_c_max)
     if not len(near):
-        return idx, dist, bear, mp
+        return idx, dist, none, empty, empty, empty, mp
     i, j, d1, dx1, dy1 = i[near], j[near], d1[near], dx1[near], dy1[near]
-    ca, sa = np.cos(alpha), np.sin(alpha)
+    ca, sa = (np.cos(alpha), np.sin(alpha)) if cos_sin is None else cos_sin
     parts = []
     for src, dst, ddx, ddy in ((i, j, dx1, dy1), (j, i, 0.0 - dx1, 0.0 - dy1)):
         # 0.0 - dx is the reverse difference x_i - x_j bit for bit, signed zero included
@@ -660,14 +814,19 @@ def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
             src, dst, dd, ddx, ddy = src[keep], dst[keep], d1[keep], ddx[keep], ddy[keep]
         else:
             dd = d1
-        # cone test |delta| <= delta_c + tol through cos(delta) = (e . heading) / d, decided
-        # by the reference's exact bearing only within _COS_BAND of the edge (where the
-        # rounding of either could matter), so the decision is the reference's
-        with np.errstate(invalid="ignore", divide="ignore"):
-            c = (ddx * ca[src] + ddy * sa[src]) / dd
-        edge = cos_edge[src]
-        inside = (c >= edge + _COS_BAND) | (dd == 0)
-        unsure = np.flatnonzero(~inside & (c > edge - _COS_BAND))
+        # cone test |delta| <= delta_c + tol through cos(delta) d = e . heading against
+        # (cos(delta_c + tol) +/- band) d, decided by the reference's exact bearing only
+        # within _COS_BAND of the edge (where the rounding of either could matter), so the
+        # decision is the reference's; d = 0 (a coincident agent, bearing 0) is inside
+        c = ddx * ca[src]
+        c += ddy * sa[src]
+        if isinstance(lo, float):
+            inside = c >= lo * dd
+            unsure = np.flatnonzero(c > hi * dd)
+        else:
+            inside = c >= lo[src] * dd
+            unsure = np.flatnonzero(c > hi[src] * dd)
+        unsure = unsure[~inside[unsure]]
         if len(unsure):
             bu = _wrap(np.arctan2(ddy[unsure], ddx[unsure]) - alpha[src[unsure]])
             inside[unsure] = np.abs(bu) <= delta_c[src[unsure]] + _EDGE_TOL
@@ -676,7 +835,5 @@ def _nearest_agent_listed(xy: FloatArray, alpha: FloatArray, d_c: FloatArray,
     src, dst, dd, ddx, ddy = (np.concatenate([p0, p1]) for p0, p1 in zip(*parts, strict=True))
     sel = _closest(src, dst, dd, dist, n)
     s_sel = src[sel]
-    b = _wrap(np.arctan2(ddy[sel], ddx[sel]) - alpha[s_sel])
     idx[s_sel] = dst[sel]
-    bear[s_sel] = np.where(dd[sel] == 0, 0.0, b)
-    return idx, dist, bear, mp
+    return idx, dist, s_sel, ddx[sel], ddy[sel], dd[sel], mp

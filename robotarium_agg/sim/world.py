@@ -61,19 +61,36 @@ def integrate_unicycle(poses: FloatArray, v: FloatArray, u: FloatArray, dt: floa
         The new poses, heading wrapped to (-pi, pi].
     """
     x, y, a = poses
-    da = u * dt
-    small = np.abs(da) < 1e-9
-    # sin(a + da) - sin(a) = 2 cos(a + da/2) sin(da/2): well conditioned for small da
-    half = 0.5 * da
-    with np.errstate(invalid="ignore", divide="ignore"):
-        chord = np.where(small, v * dt, v * np.sin(half) / np.where(small, 1.0, u) * 2.0)
-    mid = a + half
     out = np.empty_like(poses)
-    out[0] = x + chord * np.cos(mid)
-    out[1] = y + chord * np.sin(mid)
-    na = a + da
-    w = np.mod(na + np.pi, 2 * np.pi) - np.pi  # in [-pi, pi)
-    out[2] = np.where(w == -np.pi, np.pi, w)   # the documented (-pi, pi]
+    ox, oy, oa = out
+    da = np.multiply(u, dt)
+    small = np.abs(da) < 1e-9
+    any_small = bool(np.count_nonzero(small))
+    # sin(a + da) - sin(a) = 2 cos(a + da/2) sin(da/2): well conditioned for small da
+    half = np.multiply(0.5, da)
+    # chord = v sin(half) / u * 2 (v dt where |da| < 1e-9), in ox; the same operations, in
+    # place, as np.where(small, v dt, v sin(half) / np.where(small, 1, u) * 2)
+    np.sin(half, out=ox)
+    np.multiply(v, ox, out=ox)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        np.divide(ox, np.where(small, 1.0, u) if any_small else u, out=ox)
+    np.multiply(ox, 2.0, out=ox)
+    if any_small:
+        np.copyto(ox, v * dt, where=small)
+    mid = np.add(a, half, out=half)
+    np.cos(mid, out=oy)
+    np.multiply(ox, oy, out=oy)                 # chord cos(mid)
+    np.sin(mid, out=mid)
+    np.multiply(ox, mid, out=mid)               # chord sin(mid)
+    np.add(x, oy, out=ox)
+    np.add(y, mid, out=oy)
+    np.add(a, da, out=oa)
+    np.add(oa, np.pi, out=oa)
+    np.mod(oa, 2 * np.pi, out=oa)
+    np.subtract(oa, np.pi, out=oa)              # in [-pi, pi)
+    minus_pi = oa == -np.pi
+    if np.count_nonzero(minus_pi):
+        oa[minus_pi] = np.pi                    # the documented (-pi, pi]
     return out
 
 
