@@ -60,8 +60,10 @@ class NeighbourList:
         self.skin = positive(skin, "skin")
         self.builds = 0
         self._x0: FloatArray | None = None
-        self._i: IntArray = np.zeros(0, dtype=np.int64)
-        self._j: IntArray = np.zeros(0, dtype=np.int64)
+        self._order: IntArray = np.zeros(0, dtype=np.int64)
+        self._p: IntArray = np.zeros(0, dtype=np.int64)
+        self._q: IntArray = np.zeros(0, dtype=np.int64)
+        self._ij: tuple[IntArray, IntArray] | None = None
         #: constants of the sensor model the cone kernel derives (its own cache, see
         #: ``robotarium_agg.core.sensing._listed_constants``)
         self.model_cache: tuple[Any, ...] | None = None
@@ -74,6 +76,20 @@ class NeighbourList:
         Returns ``(i, j, bound)``: every pair within ``radius`` of each other is listed, and every
         pair *not* listed is farther apart than ``bound`` (``>= radius``).
         """
+        order, p, q, bound = self.sorted_pairs(xy)
+        if self._ij is None:
+            self._ij = (order[p], order[q])
+        return self._ij[0], self._ij[1], bound
+
+    def sorted_pairs(self, xy: FloatArray) -> tuple[IntArray, IntArray, IntArray, float]:
+        """:meth:`pairs` in the list's own agent order: ``(order, p, q, bound)``, the pairs
+        being ``(order[p], order[q])`` with ``order[p] < order[q]``.
+
+        ``order`` sorts the agents by cell at the last build, so that agents near each other
+        are near each other in it: gathering ``x[order]`` once and then ``xs[q] - xs[p]`` is
+        cache-friendly where ``x[j] - x[i]`` jumps across the arrays, and gives the same
+        numbers.  The identity order (and ``p, q = i, j``) after a k-d tree build.
+        """
         n = xy.shape[1]
         x0 = self._x0
         disp = math.inf
@@ -83,21 +99,24 @@ class NeighbourList:
         if not disp <= 0.5 * self.skin:
             self._build(xy)
             disp = 0.0
-        if n < 2:
-            return self._i, self._j, math.inf
-        return self._i, self._j, self.radius + self.skin - 2.0 * disp
+        bound = math.inf if n < 2 else self.radius + self.skin - 2.0 * disp
+        return self._order, self._p, self._q, bound
 
     def _build(self, xy: FloatArray) -> None:
         self.builds += 1
         self._x0 = xy.copy()
-        if xy.shape[1] < 2:
-            self._i = self._j = np.zeros(0, dtype=np.int64)
+        self._ij = None
+        n = xy.shape[1]
+        if n < 2:
+            self._order = np.arange(n, dtype=np.int64)
+            self._p = self._q = np.zeros(0, dtype=np.int64)
             return
         r = self.radius + self.skin
-        found = cell_pairs(xy, r)
+        found = cell_pairs(xy, r, sorted_space=True)
         if found is None:
-            found = tree_pairs(xy, r)
-        self._i, self._j = found
+            i, j = tree_pairs(xy, r)
+            found = (np.arange(n, dtype=np.int64), i, j)
+        self._order, self._p, self._q = found
 
 
 #: A cell list with more cells than this per agent (a thinly spread swarm) is not built; the
@@ -120,10 +139,12 @@ def tree_pairs(xy: FloatArray, r: float) -> tuple[IntArray, IntArray]:
             np.ascontiguousarray(p[:, 1], dtype=np.int64))
 
 
-def cell_pairs(xy: FloatArray, r: float) -> tuple[IntArray, IntArray] | None:
+def cell_pairs(xy: FloatArray, r: float, *, sorted_space: bool = False
+               ) -> tuple[IntArray, ...] | None:
     """Pairs ``(i, j)``, ``i < j``, of positions ``xy`` (2, N) [m] within ``r`` [m], by a
     cell list; None if the grid would need more than :data:`MAX_CELLS_PER_AGENT` cells per
-    agent.
+    agent.  ``sorted_space``: return ``(order, p, q)`` instead, the agents' cell order and
+    the pairs as positions in it (``i, j = order[p], order[q]``).
 
     Every pair within ``r`` is returned, once, and no pair farther than ``r (1 + 1e-9)``.  The
     agents are sorted by cell (square cells of side ``r``, so that a pair within ``r`` is in
@@ -159,7 +180,8 @@ def cell_pairs(xy: FloatArray, r: float) -> tuple[IntArray, IntArray] | None:
     length = (end - begin).ravel()
     total = int(length.sum())
     if total == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        none = np.zeros(0, dtype=np.int64)
+        return (order, none, none) if sorted_space else (none, none)
     # ragged expansion: entry e of length L_e gives positions begin_e ... begin_e + L_e - 1
     src = np.repeat(np.arange(n, dtype=np.int32), length.reshape(n, 5).sum(axis=1))
     shift = begin.ravel() - (np.cumsum(length) - length)
@@ -173,5 +195,9 @@ def cell_pairs(xy: FloatArray, r: float) -> tuple[IntArray, IntArray] | None:
     dx += dy
     r2 = (r * (1 + _WIDEN)) ** 2
     keep = np.flatnonzero(dx <= r2)
-    a, b = order[src[keep]], order[dst[keep]]
-    return np.minimum(a, b), np.maximum(a, b)
+    ps, qs = src[keep].astype(np.int64), dst[keep].astype(np.int64)
+    a, b = order[ps], order[qs]
+    if not sorted_space:
+        return np.minimum(a, b), np.maximum(a, b)
+    swap = a > b
+    return order, np.where(swap, qs, ps), np.where(swap, ps, qs)

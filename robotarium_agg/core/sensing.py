@@ -781,18 +781,22 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
     empty = np.zeros(0)
     if n < 2:
         return idx, dist, none, empty, empty, empty, (math.inf if min_pair else math.nan)
-    i, j, bound = neighbours.pairs(xy)
-    x, y = xy[0], xy[1]
+    # the pairs as positions (p, q) in the list's cell order: the same operands as
+    # x[j] - x[i] (i, j = order[p], order[q], i < j), gathered with far fewer cache misses
+    order, p, q, bound = neighbours.sorted_pairs(xy)
+    xs, ys = xy[0].take(order), xy[1].take(order)
     d_c_max, uniform, lo, hi = _listed_constants(d_c, delta_c, neighbours)
     mp = math.nan
     d1 = dx1 = dy1 = np.zeros(0)
-    if len(i):
-        dx1 = x[j] - x[i]
-        dy1 = y[j] - y[i]
+    if len(p):
+        dx1 = xs.take(q)
+        dx1 -= xs.take(p)
+        dy1 = ys.take(q)
+        dy1 -= ys.take(p)
         d1 = np.sqrt(dx1 * dx1 + dy1 * dy1)
         if min_pair:
             mp = float(d1.min())
-    if min_pair and not (len(i) and mp <= bound):
+    if min_pair and not (len(p) and mp <= bound):
         # the closest pair may be unlisted: as the reference kernel, ask a tree
         from scipy.spatial import cKDTree
 
@@ -803,14 +807,19 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
     near = np.flatnonzero(d1 <= d_c_max)
     if not len(near):
         return idx, dist, none, empty, empty, empty, mp
-    i, j, d1, dx1, dy1 = i[near], j[near], d1[near], dx1[near], dy1[near]
+    p, q, d1, dx1, dy1 = p[near], q[near], d1[near], dx1[near], dy1[near]
     ca, sa = (np.cos(alpha), np.sin(alpha)) if cos_sin is None else cos_sin
+    cas, sas = ca.take(order), sa.take(order)
+    if not uniform:
+        d_cs = d_c.take(order)
+    if not isinstance(lo, float):
+        lo, hi = lo.take(order), hi.take(order)
     parts = []
-    for src, dst, ddx, ddy in ((i, j, dx1, dy1), (j, i, 0.0 - dx1, 0.0 - dy1)):
+    for src, dst, ddx, ddy in ((p, q, dx1, dy1), (q, p, 0.0 - dx1, 0.0 - dy1)):
         # 0.0 - dx is the reverse difference x_i - x_j bit for bit, signed zero included
         # (x - x is +0.0 both ways; atan2(+0.0, -1) = pi but atan2(-0.0, -1) = -pi)
         if not uniform:
-            keep = np.flatnonzero(d1 <= d_c[src])
+            keep = np.flatnonzero(d1 <= d_cs[src])
             src, dst, dd, ddx, ddy = src[keep], dst[keep], d1[keep], ddx[keep], ddy[keep]
         else:
             dd = d1
@@ -818,22 +827,40 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
         # (cos(delta_c + tol) +/- band) d, decided by the reference's exact bearing only
         # within _COS_BAND of the edge (where the rounding of either could matter), so the
         # decision is the reference's; d = 0 (a coincident agent, bearing 0) is inside
-        c = ddx * ca[src]
-        c += ddy * sa[src]
+        c = ddx * cas.take(src)
+        c += ddy * sas.take(src)
         if isinstance(lo, float):
             inside = c >= lo * dd
             unsure = np.flatnonzero(c > hi * dd)
         else:
-            inside = c >= lo[src] * dd
-            unsure = np.flatnonzero(c > hi[src] * dd)
+            inside = c >= lo.take(src) * dd
+            unsure = np.flatnonzero(c > hi.take(src) * dd)
         unsure = unsure[~inside[unsure]]
         if len(unsure):
-            bu = _wrap(np.arctan2(ddy[unsure], ddx[unsure]) - alpha[src[unsure]])
-            inside[unsure] = np.abs(bu) <= delta_c[src[unsure]] + _EDGE_TOL
+            su = order[src[unsure]]
+            bu = _wrap(np.arctan2(ddy[unsure], ddx[unsure]) - alpha[su])
+            inside[unsure] = np.abs(bu) <= delta_c[su] + _EDGE_TOL
         ok = np.flatnonzero(inside)
         parts.append((src[ok], dst[ok], dd[ok], ddx[ok], ddy[ok]))
     src, dst, dd, ddx, ddy = (np.concatenate([p0, p1]) for p0, p1 in zip(*parts, strict=True))
-    sel = _closest(src, dst, dd, dist, n)
-    s_sel = src[sel]
-    idx[s_sel] = dst[sel]
-    return idx, dist, s_sel, ddx[sel], ddy[sel], dd[sel], mp
+    sel = _closest_in_order(src, dst, dd, n, order)
+    s_sel = order[src[sel]]
+    idx[s_sel] = order[dst[sel]]
+    ed = dd[sel]
+    dist[s_sel] = ed
+    return idx, dist, s_sel, ddx[sel], ddy[sel], ed, mp
+
+
+def _closest_in_order(src: NDArray[np.int64], dst: NDArray[np.int64], d: FloatArray, n: int,
+                      order: NDArray[np.int64]) -> NDArray[np.int64]:
+    """:func:`_closest` on pairs given as positions in ``order``: the entries that are their
+    source's closest, ties to the lowest agent index ``order[dst]`` (indices into ``src``)."""
+    if len(src) == 0:
+        return np.zeros(0, dtype=np.int64)
+    best = np.full(n, np.inf)
+    np.minimum.at(best, src, d)
+    cand = np.flatnonzero(d == best.take(src))
+    cs, cd = src[cand], order.take(dst[cand])
+    lowest = np.full(n, n, dtype=np.int64)
+    np.minimum.at(lowest, cs, cd)
+    return cand[cd == lowest.take(cs)]
