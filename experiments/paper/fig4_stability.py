@@ -50,21 +50,34 @@ def respawn_far(sim: SwarmSim, rng: np.random.Generator, fraction: float, r_min:
                 r_max: float, sector: tuple[float, float], spacing: float) -> dict[str, Any]:
     """Remove ``round(fraction N)`` random agents and put them back in the annulus, every new
     position at least ``spacing`` [m] from each other and from every agent that stays."""
-    from scipy.spatial import cKDTree
-
     k = round(fraction * sim.n)
     idx = np.sort(rng.choice(sim.n, size=k, replace=False))
     stay = np.setdiff1d(np.arange(sim.n), idx)
-    tree = cKDTree(sim.poses[:2, stay].T)
+    kept = sim.poses[:2, stay]
     for _ in range(20):
         cand = spawn_annulus(2 * k, r_min, r_max, rng, min_spacing=spacing, sector=sector)
-        ok = tree.query(cand[:2].T)[0] >= spacing
+        ok = _nearest_distance(cand[:2], kept) >= spacing
         if ok.sum() >= k:
             new = cand[:, np.flatnonzero(ok)[:k]]
             sim.respawn(idx, new)
             return {"agents": idx.tolist(), "count": k}
     raise ValueRangeError(f"respawn: could not place {k} agents {spacing} m apart in "
                           f"[{r_min}, {r_max}] m away from the swarm; widen the annulus")
+
+
+def _nearest_distance(points: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Distance [m] from each of ``points`` (2, K) to the closest of ``others`` (2, M), as
+    ``sqrt(dx*dx + dy*dy)`` (a k-d tree query's numbers; brute force in blocks of points,
+    cheaper here than importing ``scipy.spatial``)."""
+    out = np.full(points.shape[1], np.inf)
+    if others.shape[1] == 0:
+        return out
+    step = max(1, (1 << 20) // others.shape[1])
+    for a in range(0, points.shape[1], step):
+        dx = points[0, a:a + step, None] - others[0, None, :]
+        dy = points[1, a:a + step, None] - others[1, None, :]
+        out[a:a + step] = np.sqrt((dx * dx + dy * dy).min(axis=1))
+    return out
 
 
 def setup(cfg: Mapping[str, Any], rng: np.random.Generator) -> Setup:

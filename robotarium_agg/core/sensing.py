@@ -70,6 +70,11 @@ def sgn(x: FloatArray) -> NDArray[np.int8]:
     return np.where(np.asarray(x) >= 0, 1, -1).astype(np.int8)
 
 
+def _where(mask: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """``np.flatnonzero`` of a 1-D mask, without its wrapper's overhead."""
+    return mask.nonzero()[0]
+
+
 def _wrap(a: FloatArray) -> FloatArray:
     """Wrap angles to (-pi, pi] [rad]."""
     w = np.mod(a + np.pi, 2 * np.pi) - np.pi
@@ -457,7 +462,7 @@ def _sense_listed_signs(xy: FloatArray, alpha: FloatArray, prep: PreparedSensor,
     if len(s):
         cr = ca[s] * ey - sa[s] * ex                      # d sin(delta)
         pos = cr > 0
-        unsure = np.flatnonzero(np.abs(cr) <= _CROSS_BAND * ed + _CROSS_FLOOR)
+        unsure = _where(np.abs(cr) <= _CROSS_BAND * ed + _CROSS_FLOOR)
         if len(unsure):
             pos[unsure] = _chosen_bearing(ex[unsure], ey[unsure], ed[unsure],
                                           alpha_s[unsure]) >= 0
@@ -466,7 +471,7 @@ def _sense_listed_signs(xy: FloatArray, alpha: FloatArray, prep: PreparedSensor,
     rx, ry = rel[0], rel[1]
     ct = rx * sa - ry * ca                                # |r| sin(alpha - theta)
     pos_t = ct >= 0
-    unsure = np.flatnonzero(np.abs(ct) <= _CROSS_BAND * (np.abs(rx) + np.abs(ry))
+    unsure = _where(np.abs(ct) <= _CROSS_BAND * (np.abs(rx) + np.abs(ry))
                             + _CROSS_FLOOR)
     if len(unsure):
         pos_t[unsure] = np.sin(alpha[unsure] - np.arctan2(ry[unsure], rx[unsure])) >= 0
@@ -474,7 +479,7 @@ def _sense_listed_signs(xy: FloatArray, alpha: FloatArray, prep: PreparedSensor,
     lo2, hi2 = _radius_bounds(prep, neighbours)
     r2 = rx * rx + ry * ry
     inside = r2 <= lo2
-    unsure = np.flatnonzero((r2 > lo2) & (r2 <= hi2))
+    unsure = _where((r2 > lo2) & (r2 <= hi2))
     if len(unsure):
         inside[unsure] = np.hypot(rx[unsure], ry[unsure]) <= prep.R_th[unsure]
     meas = SignMeasurements._trusted(sgn_td, in_fov, sgn_d, inside)
@@ -804,7 +809,7 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
         mp = float(cKDTree(pts, balanced_tree=False,
                            compact_nodes=False).query(pts, k=2)[0][:, 1].min())
     # pairs within the largest range first, then each direction within its source's range
-    near = np.flatnonzero(d1 <= d_c_max)
+    near = _where(d1 <= d_c_max)
     if not len(near):
         return idx, dist, none, empty, empty, empty, mp
     p, q, d1, dx1, dy1 = p[near], q[near], d1[near], dx1[near], dy1[near]
@@ -819,7 +824,7 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
         # 0.0 - dx is the reverse difference x_i - x_j bit for bit, signed zero included
         # (x - x is +0.0 both ways; atan2(+0.0, -1) = pi but atan2(-0.0, -1) = -pi)
         if not uniform:
-            keep = np.flatnonzero(d1 <= d_cs[src])
+            keep = _where(d1 <= d_cs[src])
             src, dst, dd, ddx, ddy = src[keep], dst[keep], d1[keep], ddx[keep], ddy[keep]
         else:
             dd = d1
@@ -831,16 +836,16 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
         c += ddy * sas.take(src)
         if isinstance(lo, float):
             inside = c >= lo * dd
-            unsure = np.flatnonzero(c > hi * dd)
+            unsure = _where(c > hi * dd)
         else:
             inside = c >= lo.take(src) * dd
-            unsure = np.flatnonzero(c > hi.take(src) * dd)
+            unsure = _where(c > hi.take(src) * dd)
         unsure = unsure[~inside[unsure]]
         if len(unsure):
             su = order[src[unsure]]
             bu = _wrap(np.arctan2(ddy[unsure], ddx[unsure]) - alpha[su])
             inside[unsure] = np.abs(bu) <= delta_c[su] + _EDGE_TOL
-        ok = np.flatnonzero(inside)
+        ok = _where(inside)
         parts.append((src[ok], dst[ok], dd[ok], ddx[ok], ddy[ok]))
     src, dst, dd, ddx, ddy = (np.concatenate([p0, p1]) for p0, p1 in zip(*parts, strict=True))
     sel = _closest_in_order(src, dst, dd, n, order)
@@ -859,7 +864,7 @@ def _closest_in_order(src: NDArray[np.int64], dst: NDArray[np.int64], d: FloatAr
         return np.zeros(0, dtype=np.int64)
     best = np.full(n, np.inf)
     np.minimum.at(best, src, d)
-    cand = np.flatnonzero(d == best.take(src))
+    cand = _where(d == best.take(src))
     cs, cd = src[cand], order.take(dst[cand])
     lowest = np.full(n, n, dtype=np.int64)
     np.minimum.at(lowest, cs, cd)
