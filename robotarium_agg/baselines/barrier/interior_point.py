@@ -17,10 +17,14 @@ rows (``|-g^T (u_i - u_j)| <= 2 V``) and left out of the iteration.
 
 An interior-point method approaches the optimum but never reaches it: on the jammed scenes
 (more active rows than velocities, degenerate rows with ``lam = w = 0``) ``min(lam_k, w_k)`` only
-falls like ``sqrt(mu)``. The answer is made exact by a polish: Bertsekas' projected Newton on the
-dual (:func:`.dual_newton.projected_newton`, per connected component of the pair graph) started
-from the interior-point multipliers, which identifies the active set and solves the equality-constrained projection to the KKT (natural)
-residual ``max_k |min(lam_k, s_k)|`` of ``tol`` m/s, reported for every call.
+falls like ``sqrt(mu)``, and rows a few 1e-7 m/s from tight are told from tight ones only once
+``mu`` is about 1e-15 (so the iteration runs that far, or until round-off stalls it). The answer
+is then made exact by :func:`crossover`: the rows with ``lam > w`` are held as equalities by
+proximal steps on the multipliers (one to five sparse solves on the dense scenes measured), and certified
+by the KKT (natural) residual ``max_k |min(lam_k, s_k)|`` of at most ``tol`` m/s, reported for
+every call. If that fails, Bertsekas' projected Newton on the dual
+(:func:`.dual_newton.projected_newton`, per connected component of the pair graph) polishes
+from the interior-point multipliers.
 """
 
 from __future__ import annotations
@@ -92,14 +96,16 @@ class _NormalPattern:
 
 
 def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
-                   normal: Callable[[FloatArray], sp.csc_matrix], *, mu_tol: float = 1e-11,
-                   res_tol: float = 1e-10, max_iter: int = 60
+                   normal: Callable[[FloatArray], sp.csc_matrix], *, mu_tol: float = 1e-15,
+                   res_tol: float = 1e-9, max_iter: int = 80
                    ) -> tuple[FloatArray, FloatArray, FloatArray, int, bool]:
     """Mehrotra predictor-corrector on ``min |u - u_nom|^2/2, C u <= d`` (see module docstring).
 
-    ``normal(D)`` returns ``I + C^T diag(D) C`` (CSC). Returns ``(u, lam, w, iterations,
-    converged)``; ``converged`` when the complementarity ``mu = lam^T w / m`` is below
-    ``mu_tol`` and the residuals below ``res_tol`` (m/s).
+    ``normal(D)`` returns ``I + C^T diag(D) C`` (CSC). Stops when the complementarity
+    ``mu = lam^T w / m`` is below ``mu_tol``, or when the residual grows a hundredfold late in
+    the iteration (round-off of the ill-conditioned late Newton systems; the previous iterate is
+    returned). Returns ``(u, lam, w, iterations, converged)``; ``converged`` when ``mu`` is
+    below ``mu_tol`` with the residuals below ``res_tol`` (m/s).
     """
     m = C.shape[0]
     u = u_nom.copy()
@@ -109,13 +115,19 @@ def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: Fl
     lam = np.full(m, 0.1)
     it = 0
     converged = False
+    prev: tuple[FloatArray, FloatArray, FloatArray, float] | None = None
     while it < max_iter:
         r_d = u - u_nom + CT @ lam
         r_p = C @ u + w - d
         mu = float(lam @ w) / m
-        if mu <= mu_tol and max(np.max(np.abs(r_d)), np.max(np.abs(r_p))) <= res_tol:
-            converged = True
+        res = max(float(np.max(np.abs(r_d))), float(np.max(np.abs(r_p))))
+        if mu <= mu_tol:
+            converged = res <= res_tol
             break
+        if prev is not None and mu < 1e-10 and res > 100.0 * max(prev[3], res_tol):
+            u, lam, w = prev[0], prev[1], prev[2]  # round-off took over: the last good iterate
+            break
+        prev = (u, lam.copy(), w.copy(), res)
         it += 1
         D = lam / w
         K = normal(D)
@@ -135,9 +147,12 @@ def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: Fl
         alpha = _step(lam, dlam, w, dw, _TO_BOUNDARY)
         if not (alpha > _STALL and np.all(np.isfinite(du)) and np.all(np.isfinite(dlam))):
             break  # round-off floor reached: keep the last iterate, the polish finishes
-        u += alpha * du
         lam += alpha * dlam
         w += alpha * dw
+        # stationarity exactly (H = I): u from the multipliers, so solve errors of the
+        # ill-conditioned late iterations do not pile up in the dual residual
+        u = u_nom - CT @ lam
+        del du
     return u, lam, w, it, converged
 
 
@@ -163,6 +178,46 @@ def _step(lam: FloatArray, dlam: FloatArray, w: FloatArray, dw: FloatArray, eta:
     return alpha
 
 
+def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
+              lam: FloatArray, w: FloatArray, *, tol: float, max_iter: int = 12,
+              delta: float = 1e-5) -> tuple[FloatArray, FloatArray, float, int]:
+    """From an interior-point answer to the exact one: hold the rows with ``lam > w``, exactly.
+
+    The rows ``A`` with ``lam_k > w_k`` are taken as the active set and the multipliers are
+    moved towards holding them as equalities by proximal steps
+    ``(C_A C_A^T + delta I) dlam = -s_A`` (``s`` the slack of ``u = u_nom - C^T lam``). On the
+    jammed scenes ``A`` has more rows than velocities and, as rows a few 1e-8 m/s from tight
+    are not told apart from tight ones, is slightly inconsistent: a tiny ``delta`` would turn
+    that into huge multipliers, while ``delta = 1e-5`` keeps the steps bounded and lets the
+    rows that do not belong turn negative. A row whose multiplier turns negative leaves ``A``,
+    a violated row joins it (a primal-dual active-set step, as :mod:`.active_set`). This
+    repeats until the KKT (natural) residual ``max_k |min(lam_k, s_k)|`` is at most ``tol``
+    (m/s) or after ``max_iter`` solves (measured on the dense scene at N = 2000: one solve, or
+    five when ``A`` was inconsistent). Returns the best ``(lam, u, residual, solves)``.
+    """
+    lam = np.where(lam > w, lam, 0.0)
+    act = lam > 0.0
+    best = (lam, u_nom - CT @ lam, np.inf)
+    for it in range(max_iter + 1):
+        u = u_nom - CT @ lam
+        s = d - C @ u
+        res = float(np.max(np.abs(np.minimum(lam, s)), initial=0.0))
+        if res < best[2]:
+            best = (lam, u, res)
+        if res <= tol or it == max_iter:
+            break
+        act |= s < -tol  # a violated row joins (a degenerate row the split missed)
+        rows = np.flatnonzero(act)
+        if not len(rows):
+            break
+        lam = lam.copy()
+        lam[rows] += _spd_solve(C[rows], delta, -s[rows])
+        neg = lam < 0.0
+        lam[neg] = 0.0
+        act &= ~neg
+    return best[0], best[1], best[2], it
+
+
 class InteriorPointBackend:
     """Interior point, then projected-Newton polish, on the centralized barrier QP (see module).
 
@@ -178,7 +233,7 @@ class InteriorPointBackend:
         Largest speed the speed rows admit, m/s (``inf`` without speed rows).
     """
 
-    def __init__(self, *, tol: float, max_iter: int = 60, polish_max_iter: int = 50,
+    def __init__(self, *, tol: float, max_iter: int = 80, polish_max_iter: int = 200,
                  v_bound: float = float("inf"), delta: float = 1e-10) -> None:
         self.tol = tol
         self.max_iter = max_iter
@@ -226,13 +281,20 @@ class InteriorPointBackend:
             return K
 
         Ck = C[keep]
-        u, lam_k, _, it, _ = interior_point(Ck, Ck.T.tocsr(), d[keep], u_nom, normal_matrix,
+        u, lam_k, w_k, it, _ = interior_point(Ck, Ck.T.tocsr(), d[keep], u_nom, normal_matrix,
                                             max_iter=self.max_iter)
         lam = np.zeros(lay.n_rows)
         lam[keep] = np.maximum(lam_k, 0.0)
-        lam, u, comp_res, it2, _, diverged = projected_newton(
-            C, CT, d, u_nom, lam, lay.row_comp, lay.var_comp, lay.n_comp, tol=self.tol,
-            max_iter=self.polish_max_iter, delta_min=self.delta, spd_solve=_spd_solve)
+        w = np.full(lay.n_rows, np.inf)
+        w[keep] = w_k
+        lam, u, kkt0, it_x = crossover(C, CT, d, u_nom, lam, w, tol=self.tol)
+        it2, diverged = 0, False
+        comp_res = np.array([kkt0])
+        if kkt0 > self.tol:  # not certified: projected Newton from there
+            lam, u, comp_res, it2, _, diverged = projected_newton(
+                C, CT, d, u_nom, lam, lay.row_comp, lay.var_comp, lay.n_comp, tol=self.tol,
+                max_iter=self.polish_max_iter, delta_min=self.delta, spd_solve=_spd_solve)
+        it2 += it_x
         self.last_iterations = (it, it2)
         if diverged:
             return RawSolve(u=None, status="infeasible",
