@@ -19,14 +19,20 @@ rps is timed with the cvxopt options it sets on import (reltol = feastol = 1e-2,
 iterations), as a user runs it, on the same states. ``max |u - u_rps|`` compares each of our
 solvers on the same QP with rps re-run with cvxopt's tolerances tightened to 1e-10.
 
-Each cell gives the median per call and, after ``/``, the interquartile range (ms); ratios are
-of medians, measured in the same run. A last table runs the dense mutual-approach scene
+Each cell gives the median per call and, after ``/``, the interquartile range (ms) over the
+calls (39 warm, 40 cold by default); ratios are of medians, measured in the same run.
+``dense_active_set`` is the exact solver for swarms of this size (certified by its KKT residual).
+
+A last table runs the dense mutual-approach scene
 (:func:`~robotarium_agg.baselines.barrier.dense_partner_scene`, robots on a 0.2 m grid each
-heading for a random partner) with the exact solvers along a short trajectory.
+heading for a random partner) along a short trajectory of the exact ``interior_point`` solver,
+with the decentralized form beside it and, up to ``--reference-max`` agents, the methods of
+before as references in the same run: ``active_set`` (OSQP fallback), ``components``
+(projected Newton) and the previous decentralized solver (projected Newton on the split rows).
 
 Run: ``python bench/bench_barrier.py`` (a few minutes here), ``--quick``, or
-``--dense 1000 2000 5000 10000`` for the large dense scenes (centralized solves take seconds to
-minutes each there). The load average is printed before and after.
+``--dense 1000 2000 5000 10000`` for the large dense scenes (the centralized solves take seconds
+each there). The load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -41,11 +47,12 @@ from collections.abc import Callable
 import numpy as np
 
 from robotarium_agg.baselines.barrier import SparseBarrier, dense_partner_scene, partner_velocity
+from robotarium_agg.baselines.barrier.components import ComponentNewtonBackend
 from robotarium_agg.core.errors import BarrierWarning
 from robotarium_agg.core.nominal import straight_line_velocity
 
 R, GAMMA, VMAX, DT = 0.17, 100.0, 0.2, 0.033
-SOLVERS = ("osqp", "active_set", "components")
+SOLVERS = ("osqp", "active_set", "components", "dense_active_set")
 
 Fn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -162,7 +169,7 @@ def rps_table(sizes: list[int], calls: int) -> None:
         return
     print("\n# vs rps v1 (cvxopt, all pairs, its import-time tolerances 1e-2); ms per call as "
           "median/IQR over the calls")
-    head = (f"{'N':>4} {'QP':>7} {'solver':>10} {'warm':>14} {'cold':>14} {'rps':>14} "
+    head = (f"{'N':>4} {'QP':>7} {'solver':>16} {'warm':>14} {'cold':>14} {'rps':>14} "
             f"{'rps/warm':>8} {'rps/cold':>8} {'max|u-u_rps|':>12}")
     print(head + "\n" + "-" * len(head))
     for n in sizes:
@@ -177,7 +184,7 @@ def rps_table(sizes: list[int], calls: int) -> None:
                 diff = "-"
                 if same_qp:
                     diff = f"{max(float(np.max(np.abs(a - b))) for a, b in zip(outs, tight_out, strict=True)):.1e}"
-                print(f"{n:>4} {'same' if same_qp else 'default':>7} {solver:>10} {cell(warm)} "
+                print(f"{n:>4} {'same' if same_qp else 'default':>7} {solver:>16} {cell(warm)} "
                       f"{cell(cold)} {cell(rps_ms)} {rps_med / np.median(warm):7.1f}x "
                       f"{rps_med / np.median(cold):7.1f}x {diff:>12}", flush=True)
     print("same = rps's QP (speed_limit='none', every pair); default = SparseBarrier() "
@@ -185,23 +192,34 @@ def rps_table(sizes: list[int], calls: int) -> None:
           "cvxopt tolerances 1e-10, over all calls (m/s)")
 
 
-def dense_table(sizes: list[int], steps: int, centralized_max: int) -> None:
+def old_decentralized() -> SparseBarrier:
+    """The previous decentralized solver (projected Newton on the split rows), kept as reference."""
+    bar = SparseBarrier(solver="components")
+    bar._backend = ComponentNewtonBackend(tol=bar.active_set_tol, max_iter=bar.newton_max_iter,
+                                          split_pairs=True)
+    return bar
+
+
+def dense_table(sizes: list[int], steps: int, reference_max: int) -> None:
     print(f"\n# dense mutual-approach scene: 0.2 m grid, random partners, {steps} calls along "
-          f"the components solver's trajectory (first call cold); ms per call")
-    head = (f"{'N':>6} {'solver':>13} {'first':>10} {'warm med':>10} {'iters':>6} "
-            f"{'KKT max':>8} {'viol max':>8} {'fallb':>5} {'max|u-u_comp|':>13}")
+          f"the interior_point solver's trajectory (first call cold); ms per call")
+    head = (f"{'N':>6} {'solver':>19} {'first':>10} {'warm med':>10} {'warm IQR':>9} "
+            f"{'iters':>6} {'KKT max':>8} {'viol max':>8} {'fallb':>5} {'max|u-u_ipm|':>12}")
     print(head + "\n" + "-" * len(head))
     for n in sizes:
         x, partner = dense_partner_scene(n, seed=0)
-        states, noms = [], []
-        solvers = ["components", "active_set", "decentralized"]
-        if n > centralized_max:
-            solvers = ["decentralized"]
-        bars = {s: SparseBarrier(solver=s) for s in solvers}
-        rec: dict[str, list[tuple[float, int, float, float, np.ndarray]]] = {s: [] for s in solvers}
+        noms = []
+        makers: dict[str, Callable[[], SparseBarrier]] = {
+            "interior_point": lambda: SparseBarrier(solver="interior_point"),
+            "decentralized": lambda: SparseBarrier(solver="decentralized")}
+        if n <= reference_max:  # the methods of before, as references
+            makers["active_set"] = lambda: SparseBarrier(solver="active_set")
+            makers["components"] = lambda: SparseBarrier(solver="components")
+            makers["decentralized (old)"] = old_decentralized
+        bars = {s: mk() for s, mk in makers.items()}
+        rec: dict[str, list[tuple[float, int, float, float, np.ndarray]]] = {s: [] for s in bars}
         for _ in range(steps):
             u_nom = partner_velocity(x, partner, VMAX)
-            states.append(x)
             noms.append(u_nom)
             for s, bar in bars.items():
                 t0 = time.perf_counter()
@@ -210,27 +228,38 @@ def dense_table(sizes: list[int], steps: int, centralized_max: int) -> None:
                 r = bar.last_result
                 assert r is not None
                 rec[s].append((1e3 * t, r.iterations, r.kkt_residual, r.max_violation, u))
-            x = x + DT * rec[solvers[0]][-1][4]
-        ref = rec.get("components")
-        for s in solvers:
-            rows = rec[s]
+            x = x + DT * rec["interior_point"][-1][4]
+        ref = rec["interior_point"]
+        for s, rows in rec.items():
             ms = np.array([r[0] for r in rows])
             kkt = max(r[2] for r in rows)
             diff = "-"
-            if ref is not None and s != "components":
+            if s != "interior_point":
                 diff = f"{max(float(np.max(np.abs(a[4] - b[4]))) for a, b in zip(rows, ref, strict=True)):.1e}"
-            warm = f"{np.median(ms[1:]):10.1f}" if len(ms) > 1 else f"{'-':>10}"
-            print(f"{n:>6} {s:>13} {ms[0]:10.1f} {warm} {np.mean([r[1] for r in rows]):6.1f} "
-                  f"{kkt:8.1e} {max(r[3] for r in rows):8.1e} "
-                  f"{bars[s].counters.solver_fallbacks:5d} {diff:>13}", flush=True)
-        if "decentralized" in rec and ref is not None:
-            gap = [float(np.sum((d[4] - u) ** 2) - np.sum((c[4] - u) ** 2))
-                   for d, c, u in zip(rec["decentralized"], ref, noms, strict=True)]
-            print(f"{'':>6} decentralized: |u - u_nom|^2 above the centralized optimum by "
-                  f"{np.mean(gap):.3g} m^2/s^2 on average ({n} agents)")
+            if len(ms) > 1:
+                q1, q3 = np.percentile(ms[1:], [25, 75])
+                warm = f"{np.median(ms[1:]):10.1f} {q3 - q1:9.1f}"
+            else:
+                warm = f"{'-':>10} {'-':>9}"
+            fb = bars[s].counters.solver_fallbacks + bars[s].counters.fallbacks
+            print(f"{n:>6} {s:>19} {ms[0]:10.1f} {warm} {np.mean([r[1] for r in rows]):6.1f} "
+                  f"{kkt:8.1e} {max(r[3] for r in rows):8.1e} {fb:5d} {diff:>12}", flush=True)
+        gap = [float(np.sum((d[4] - u) ** 2) - np.sum((c[4] - u) ** 2))
+               for d, c, u in zip(rec["decentralized"], ref, noms, strict=True)]
+        print(f"{'':>6} decentralized: |u - u_nom|^2 above the centralized optimum by "
+              f"{np.mean(gap):.3g} m^2/s^2 on average ({n} agents, "
+              f"{np.mean(gap) / n:.2e} per agent)")
+        if "active_set" in rec:
+            a_med = np.median([r[0] for r in rec["active_set"][1:]])
+            i_med = np.median([r[0] for r in ref[1:]])
+            print(f"{'':>6} warm medians: active_set / interior_point = {a_med / i_med:.2f}x, "
+                  f"decentralized (old) / decentralized = "
+                  f"{np.median([r[0] for r in rec['decentralized (old)'][1:]]) / np.median([r[0] for r in rec['decentralized'][1:]]):.2f}x")
     print("KKT = natural residual max|min(lam, slack)| (m/s, NaN for active_set); viol = worst "
-          "centralized row violation of the returned u (m/s); fallb = active_set's OSQP "
-          "fallbacks; max|u-u_comp| against the components solver on the same states")
+          "centralized row violation of the returned u (m/s; the decentralized rows are halves "
+          "of them); fallb = OSQP fallbacks of active_set plus calls answered by the policy; "
+          "max|u-u_ipm| against interior_point on the same states (the decentralized ones solve "
+          "another QP)")
 
 
 def main() -> None:
@@ -239,8 +268,9 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=40)
     ap.add_argument("--dense", type=int, nargs="*", default=[1000, 2000])
     ap.add_argument("--dense-steps", type=int, default=4)
-    ap.add_argument("--centralized-max", type=int, default=2000,
-                    help="largest dense N for the centralized solvers")
+    ap.add_argument("--reference-max", type=int, default=2000,
+                    help="largest dense N for the reference solvers (active_set, components, "
+                    "the old decentralized)")
     args = ap.parse_args()
     warnings.simplefilter("ignore", BarrierWarning)
     sizes = [10, 50] if args.quick else [10, 20, 50]
@@ -251,7 +281,7 @@ def main() -> None:
     t0 = time.perf_counter()
     rps_table(sizes, calls)
     if dense:
-        dense_table(dense, args.dense_steps, args.centralized_max)
+        dense_table(dense, args.dense_steps, args.reference_max)
     print(f"# total {time.perf_counter() - t0:.0f} s; end: {load()}")
 
 

@@ -215,7 +215,9 @@ class SparseBarrier:
         self._backend: (OsqpBackend | ActiveSetBackend | CvxpyBackend | ComponentNewtonBackend
                         | DecentralizedBackend | InteriorPointBackend | DenseActiveSetBackend)
         if self.solver == "dense_active_set":
-            self._backend = DenseActiveSetBackend(G=self._G, c=self._c, tol=self.active_set_tol,
+            self._backend = DenseActiveSetBackend(G=self._G, c=self._c,
+                                                  v_bound=self.params.speed_bound,
+                                                  tol=self.active_set_tol,
                                                   max_iter=self.active_set_max_iter,
                                                   newton_max_iter=self.newton_max_iter)
         elif self.solver == "interior_point":

@@ -273,7 +273,19 @@ class DecentralizedBackend:
 
     def rows(self, pattern: Pattern, g: FloatArray, b: FloatArray, lo: FloatArray | None,
              hi: FloatArray | None) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The padded per-agent rows ``(ax, ay, d)``, each (N, K), of one call.
+        """The padded per-agent rows ``(ax, ay, d)``, each (N, K), of one call (see
+        :meth:`rows_and_sources`)."""
+        ax, ay, d, _ = self.rows_and_sources(pattern, g, b, lo, hi, sources=False)
+        return ax, ay, d
+
+    def rows_and_sources(self, pattern: Pattern, g: FloatArray, b: FloatArray,
+                         lo: FloatArray | None, hi: FloatArray | None, *, sources: bool = True
+                         ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+        """The padded per-agent rows ``(ax, ay, d)``, each (N, K), and their sources.
+
+        ``sources`` (N, K): the centralized row each slot comes from (pair ``k``, or
+        ``M + a (k_s + k_w) + t`` for agent ``a``'s ``t``-th speed or wall row), -1 for padding
+        (an empty array when ``sources`` is False).
 
         A half-row with ``b/2 >= V`` (``V`` the largest speed the speed rows admit,
         :func:`.speed_bound`) holds for every ``u_a`` that meets the speed rows (its normal has
@@ -299,6 +311,12 @@ class DecentralizedBackend:
         ax.reshape(-1)[pos] = sk * g[pk, 0]
         ay.reshape(-1)[pos] = sk * g[pk, 1]
         d.reshape(-1)[pos] = half_b[kept]
+        src = np.zeros(0, dtype=np.int64)
+        if sources:
+            m, per = len(pattern.pairs), ks + kw
+            src = np.full((n, k), -1, dtype=np.int64)
+            src.reshape(-1)[pos] = pk
+            src[:, kp:] = m + per * np.arange(n)[:, None] + np.arange(per)[None, :]
         if ks:
             ax[:, kp:kp + ks] = self._S[:, 0]
             ay[:, kp:kp + ks] = self._S[:, 1]
@@ -308,7 +326,7 @@ class DecentralizedBackend:
             ax[:, kp + ks:] = [1.0, 0.0, -1.0, 0.0]
             ay[:, kp + ks:] = [0.0, 1.0, 0.0, -1.0]
             d[:, kp + ks:] = np.stack([hi[0], hi[1], -lo[0], -lo[1]], axis=1)
-        return ax, ay, d
+        return ax, ay, d, src
 
     def solve(self, pattern: Pattern, g: FloatArray, b: FloatArray, lo: FloatArray | None,
               hi: FloatArray | None, u_nom: FloatArray, rebuilt: bool) -> RawSolve:

@@ -9,14 +9,17 @@ For a working set ``S`` of rows held as equalities the minimiser is the projecti
 ``u = u_nom - C_S^T lam``, ``(C_S C_S^T + delta I) lam = C_S u_nom - d_S`` (one dense solve of
 the size of ``S``). The primal-dual active-set iteration (Hintermueller, Ito, Kunisch, SIAM J.
 Optim. 13(3), 2002; as :mod:`.active_set`) keeps the rows of ``S`` with ``lam >= 0`` and adds
-the violated ones; it starts from the previous call's working set, which along a trajectory is
-usually already right (one solve). A set is accepted only with its certificate: the KKT
-(natural) residual ``max_k |min(lam_k, s_k)|`` (``s`` the slack of every row, ``lam = 0`` off
-``S``) at most ``tol`` m/s. If the iteration does not settle within ``max_iter`` solves (it can
-cycle on degenerate sets), Bertsekas' projected Newton on the dual
-(:func:`.dual_newton.projected_newton`, which cannot cycle; sparse, per connected component)
-finishes from its multipliers. The dense solves are of the working set's size: meant for swarms
-up to a few hundred agents (rps's sizes), not for the dense scenes of thousands.
+the violated ones. It starts from the previous call's working set (pairs matched by
+``(i, j)``), which along a trajectory is usually already right (one solve); a first call starts
+from the rows active in the decentralized form (:mod:`.decentralized`, at most two independent
+rows per agent), which is close and cannot make the first solve singular. A set is accepted
+only with its certificate: the KKT (natural) residual ``max_k |min(lam_k, s_k)|`` (``s`` the
+slack of every row, ``lam = 0`` off ``S``) at most ``tol`` m/s. If the iteration does not settle
+within ``max_iter`` solves (it can cycle on degenerate sets, and its multipliers blow up when
+rows that depend on one another enter together), the interior-point method of
+:mod:`.interior_point` (which cannot cycle) solves the QP instead, with its own certificate. The
+dense solves are of the working set's size: meant for swarms up to a few hundred agents (rps's
+sizes), not for the dense scenes of thousands.
 
 Every row is kept as at most two agents with a 2-vector each (a pair row's two agents), so the
 matrix is never formed: ``C u`` is one gather and a row sum, ``C_S C_S^T`` is summed over the
@@ -30,16 +33,18 @@ import time
 import weakref
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ...core.validate import FloatArray
-from .components import _spd_solve
-from .constraints import Pattern
-from .dual_newton import _DIVERGED, projected_newton
+from .constraints import Pattern, carry_rows, row_bounds
+from .decentralized import DecentralizedBackend, solve_agent_qps
+from .interior_point import InteriorPointBackend
 from .results import RawSolve
 
 __all__ = ["DenseActiveSetBackend", "PaddedRows", "layout_for"]
+
+#: Multipliers beyond this (m/s; they are velocities) mean a dependent working set.
+_BLOWUP = 1e3
 
 
 class PaddedRows:
@@ -84,15 +89,6 @@ class PaddedRows:
     def lhs(self, V: FloatArray, u: FloatArray) -> FloatArray:
         """``C u`` for ``u`` (N + 1, 2) (last row: the dummy agent, zero)."""
         return np.einsum("kac,kac->k", V, u[self.agents])
-
-    def matrix(self, V: FloatArray) -> sp.csr_matrix:
-        """``C`` as a sparse (m, 2N) matrix."""
-        n = self.n_agents
-        rows = np.repeat(np.arange(self.n_rows), 4)
-        cols = (2 * self.agents[:, :, None] + np.arange(2)).ravel()
-        keep = cols < 2 * n
-        return sp.csr_matrix((V.ravel()[keep], (rows[keep], cols[keep])),
-                             shape=(self.n_rows, 2 * n))
 
 
 _LAYOUTS: weakref.WeakKeyDictionary[Pattern, PaddedRows] = weakref.WeakKeyDictionary()
@@ -148,34 +144,55 @@ class DenseActiveSetBackend:
     ----------
     G, c : ndarray (k, 2), float
         Two-sided speed normals and offset (m/s), :func:`.speed_rows`.
+    v_bound : float
+        Largest speed the speed rows admit, m/s (:func:`.speed_bound`; for the interior point).
     tol : float
         KKT (natural) residual in m/s at which the answer counts as solved; also the
         violation and multiplier-sign tolerance of the active-set iteration.
     max_iter : int
         Active-set solves per call before projected Newton takes over.
     newton_max_iter : int
-        Projected-Newton iterations of that fallback at most.
+        Polish iterations of the interior-point method that takes over (:mod:`.interior_point`).
     delta : float
         Regularisation of ``C_S C_S^T`` (rank-deficient sets).
     """
 
-    def __init__(self, *, G: FloatArray, c: float, tol: float, max_iter: int,
+    def __init__(self, *, G: FloatArray, c: float, v_bound: float, tol: float, max_iter: int,
                  newton_max_iter: int, delta: float = 1e-11) -> None:
         self._G, self._c = G, c
+        self._ipm = InteriorPointBackend(tol=tol, polish_max_iter=newton_max_iter,
+                                         v_bound=v_bound)
+        self._dec = DecentralizedBackend(G=G, c=c, v_bound=v_bound, tol=tol, max_iter=100)
         self.tol = tol
         self.max_iter = max_iter
         self.newton_max_iter = newton_max_iter
         self.delta = delta
-        self.fallbacks = 0  # no other solver: projected Newton is counted in last_newton
+        self.fallbacks = 0  # the interior point is part of the method: see last_ipm
         self._sign: NDArray[np.bool_] | None = None  # working set of the last call
         self._sign_pattern: Pattern | None = None
-        #: KKT residual of the last call (m/s), and whether projected Newton finished it.
+        #: KKT residual of the last call (m/s), and whether the interior point solved it.
         self.last_kkt = float("nan")
-        self.last_newton = False
+        self.last_ipm = False
 
     def forget(self) -> None:
         """Drop the working set carried between calls."""
         self._sign = self._sign_pattern = None
+
+    def _warm_set(self, pattern: Pattern, rows: PaddedRows) -> NDArray[np.int64] | None:
+        """The last call's working set carried to ``pattern`` (pairs matched by ``(i, j)``,
+        the per-agent rows by position), None if there is none."""
+        old, sign = self._sign_pattern, self._sign
+        if old is None or sign is None or old.n_agents != pattern.n_agents:
+            return None
+        if old is pattern:
+            return np.flatnonzero(sign)
+        m_old = len(old.pairs)
+        if len(sign) - m_old != rows.n_rows - rows.m:  # other speed or wall rows
+            return None
+        full = np.zeros(old.n_rows, dtype=bool)
+        full[:m_old] = sign[:m_old]
+        pairs = carry_rows(old, pattern, full)[: rows.m]
+        return np.flatnonzero(np.concatenate([pairs, sign[m_old:]]))
 
     def solve(self, pattern: Pattern, g: FloatArray, b: FloatArray, lo: FloatArray | None,
               hi: FloatArray | None, u_nom: FloatArray, rebuilt: bool) -> RawSolve:
@@ -188,10 +205,11 @@ class DenseActiveSetBackend:
             return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
                             "(coincident agents)", iterations=0,
                             solve_time=time.perf_counter() - t0)
-        if self._sign_pattern is pattern and self._sign is not None:
-            S = np.flatnonzero(self._sign)
-        else:
-            S = np.zeros(0, dtype=np.int64)
+        S = self._warm_set(pattern, rows)
+        if S is None:  # cold: the rows active in the decentralized form (independent per agent)
+            ax, ay, dd, src = self._dec.rows_and_sources(pattern, g, b, lo, hi)
+            _, lam_d, _, _, _ = solve_agent_qps(ax, ay, dd, u_nom.T)
+            S = np.unique(src[(lam_d > 0.0) & (src >= 0)])
         tol = self.tol
         un = np.zeros((na + 1, 2))
         un[:na] = u_nom.T
@@ -210,36 +228,42 @@ class DenseActiveSetBackend:
             kkt = float(np.max(np.abs(np.minimum(lam, s)), initial=0.0))
             if kkt <= tol:
                 break
+            if len(S) and float(np.max(np.abs(lam[S]))) > _BLOWUP:
+                break  # dependent rows entered together: the iteration is lost
             in_s = np.zeros(rows.n_rows, dtype=bool)
             in_s[S] = True
-            new = (in_s & (lam >= -tol)) | (~in_s & (s < -tol))
+            new = in_s & (lam >= -tol)
+            new[~in_s & (s < -tol)] = True
             if np.array_equal(np.flatnonzero(new), S):
                 break  # settled but not certified (inconsistent or degenerate set)
             S = np.flatnonzero(new)
         u_flat = u[:na].ravel()
-        self.last_newton = kkt > tol
-        if self.last_newton:
-            C = rows.matrix(V)
-            one = np.zeros(rows.n_rows, dtype=np.int64)
-            # from zero: an unsettled set's multipliers can be huge on rank-deficient rows
-            lam, u_flat, res, it2, _, diverged = projected_newton(
-                C, C.T.tocsr(), d, un[:na].ravel(), np.zeros(rows.n_rows), one,
-                np.zeros(2 * na, dtype=np.int64), 1, tol=tol, max_iter=self.newton_max_iter,
-                delta_min=1e-10, spd_solve=_spd_solve)
-            it += it2
-            if diverged:
-                self.forget()
-                return RawSolve(u=None, status="infeasible",
-                                solver_status=f"projected Newton: multipliers beyond "
-                                f"{_DIVERGED:g} (dual unbounded: infeasible rows)",
-                                iterations=it, solve_time=time.perf_counter() - t0)
-            kkt = float(res[0])
-            s = d - C @ u_flat
+        self.last_ipm = kkt > tol
+        if self.last_ipm:  # the interior-point method finishes (it cannot cycle)
+            lower, upper = row_bounds(pattern, b, self._c, lo, hi)
+            raw = self._ipm.solve(pattern, pattern.data(g), lower, upper, -u_nom.T.ravel(),
+                                  rebuilt, None)
+            self.forget()
+            if raw.u is not None:  # its tight rows: the next call's working set
+                ue = np.zeros((na + 1, 2))
+                ue[:na] = raw.u.T
+                self._sign = d - rows.lhs(V, ue) <= tol
+                self._sign_pattern = pattern
+            if raw.u is None or not raw.kkt_residual <= tol:
+                return RawSolve(u=raw.u, status=raw.status,
+                                solver_status=f"dense active set unsettled after {it} solves; "
+                                + raw.solver_status, iterations=it + raw.iterations,
+                                solve_time=time.perf_counter() - t0,
+                                kkt_residual=raw.kkt_residual)
+            self.last_kkt = raw.kkt_residual
+            return RawSolve(u=raw.u, status="solved",
+                            solver_status=f"dense active set unsettled after {it} solves; "
+                            + raw.solver_status, iterations=it + raw.iterations,
+                            solve_time=time.perf_counter() - t0, kkt_residual=raw.kkt_residual)
         self.last_kkt = kkt
         self._sign = lam > np.maximum(s, 0.0)
         self._sign_pattern = pattern
         status = "solved" if kkt <= tol else "inaccurate"
-        note = (f"dense active set: {it} solves{' + projected Newton' if self.last_newton else ''}"
-                f", KKT residual {kkt:.2e} m/s")
+        note = f"dense active set: {it} solves, KKT residual {kkt:.2e} m/s"
         return RawSolve(u=u_flat.reshape(na, 2).T.copy(), status=status, solver_status=note,
                         iterations=it, solve_time=time.perf_counter() - t0, kkt_residual=kkt)
