@@ -11,9 +11,12 @@ A script, not a test (tests never assert on wall time).  In one run, for each sw
      distance is about 2.2 m and agents see ~3 neighbours within d_c);
 
 2. advances two ``SwarmSim`` from that state in lockstep, in alternating chunks of steps: the
-   *reference* (``neighbour_skin=None``: a k-d tree built and queried every step, the method
-   before the neighbour list) and the *current* default (a neighbour list with a skin, reused
-   across steps).  Both see the same machine load; the ratio is of their median chunk times;
+   *reference* (``neighbour_skin=None, fast=False``: a k-d tree built and queried every step
+   and ``SwarmController.step``, the method before the neighbour list) and the *current*
+   default (a neighbour list with a skin, reused across steps, built by a cell list; the signs
+   through cross products, the bearing, theta and R of the record computed on first read; the
+   fused law).  Both see the same machine load; the ratio is of their median chunk times
+   (the identity check below reads every field, outside the timed chunks);
 
 3. checks that both give bit-identical poses, commands, modes, nearest neighbours, bearings and
    minimum pair distances at every step.
@@ -60,25 +63,32 @@ def packed_state(n: int, seed: int) -> np.ndarray:
 
 
 def lockstep(poses: np.ndarray, chunks: int, chunk: int, warmup: int = 3
-             ) -> tuple[np.ndarray, np.ndarray, bool, int]:
-    """Per-chunk seconds per step of the reference and the current method, and identity."""
-    ref = SwarmSim(G, poses, dt=0.05, sensing_method="kdtree", neighbour_skin=None)
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, int]:
+    """Per-chunk seconds per step of the reference and the current method, the current
+    method's seconds per step to read its records' lazy fields (bearing, theta, R), and
+    identity."""
+    ref = SwarmSim(G, poses, dt=0.05, sensing_method="kdtree", neighbour_skin=None, fast=False)
     cur = SwarmSim(G, poses, dt=0.05, sensing_method="kdtree")
     for _ in range(warmup):
         ref.step()
         cur.step()
-    t_ref, t_cur, ok = [], [], True
+    t_ref, t_cur, t_read, ok = [], [], [], True
     for _ in range(chunks):
         t0 = time.perf_counter()
         out_ref = [ref.step() for _ in range(chunk)]
         t1 = time.perf_counter()
         out_cur = [cur.step() for _ in range(chunk)]
         t2 = time.perf_counter()
+        for r in out_cur:  # what a run that logs every step also pays for the lazy fields
+            r.detail.bearing, r.detail.theta, r.detail.R  # noqa: B018
+        t3 = time.perf_counter()
         t_ref.append((t1 - t0) / chunk)
         t_cur.append((t2 - t1) / chunk)
+        t_read.append((t3 - t2) / chunk)
         ok &= all(same(a, b) for a, b in zip(out_ref, out_cur, strict=True))
     assert cur.policy.neighbours is not None
-    return np.array(t_ref), np.array(t_cur), ok, cur.policy.neighbours.builds
+    return (np.array(t_ref), np.array(t_cur), np.array(t_read), ok,
+            cur.policy.neighbours.builds)
 
 
 def same(a: StepRecord, b: StepRecord) -> bool:
@@ -143,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"scipy {scipy.__version__}; dt = 0.05 s; Table I simulation gains; seed {args.seed}")
     print(f"# start: {load()}\n")
     header = (f"{'N':>6} {'state':>7} {'ref steps/s':>12} {'now steps/s':>12} {'ratio':>7} "
-              f"{'spread now':>14} {'steps':>6} {'builds':>6} {'identical':>9}"
+              f"{'spread now':>14} {'now+read':>9} {'steps':>6} {'builds':>6} {'identical':>9}"
               + (f" {'pairs steps/s':>14}" if args.pairs else ""))
     print(header)
     print("-" * len(header))
@@ -152,20 +162,23 @@ def main(argv: list[str] | None = None) -> int:
         for name, make in (("spawn", spawn_state), ("packed", packed_state)):
             poses = make(n, args.seed)
             chunk = 20 if n <= 2000 else 6
-            t_ref, t_cur, ok, builds = lockstep(poses, args.chunks, chunk)
+            t_ref, t_cur, t_read, ok, builds = lockstep(poses, args.chunks, chunk)
             all_ok &= ok
             m_ref, m_cur = float(np.median(t_ref)), float(np.median(t_cur))
+            m_read = float(np.median(t_cur + t_read))
             lo, hi = 1 / np.percentile(t_cur, 75), 1 / np.percentile(t_cur, 25)
             line = (f"{n:>6} {name:>7} {1 / m_ref:>12.1f} {1 / m_cur:>12.1f} "
-                    f"{m_ref / m_cur:>6.2f}x {lo:>6.0f}-{hi:<7.0f} {args.chunks * chunk:>6} "
-                    f"{builds:>6} {'yes' if ok else 'NO':>9}")
+                    f"{m_ref / m_cur:>6.2f}x {lo:>6.0f}-{hi:<7.0f} {m_ref / m_read:>8.2f}x "
+                    f"{args.chunks * chunk:>6} {builds:>6} {'yes' if ok else 'NO':>9}")
             if args.pairs and n <= 2000:
                 line += f" {1 / time_pairs(poses, 4 if n > 800 else 10):>14.2f}"
             print(line, flush=True)
-    print("\nref = a k-d tree per step (neighbour_skin=None); now = the default neighbour list; "
+    print("\nref = a k-d tree per step and SwarmController.step (neighbour_skin=None, fast=False); "
+          "now = the defaults (neighbour list, lazy record fields, fused law); "
           "steps/s from the median chunk; ratio = ref/now seconds per step, same run; spread = "
-          "now's interquartile range over chunks; identical = bit-identical step records at "
-          "every step")
+          "now's interquartile range over chunks; now+read = the ratio when every record's "
+          "bearing, theta and R are also read (a run logging every step); identical = "
+          "bit-identical step records at every step")
     if not args.no_scaling:
         print(f"\n# scaling of the current method, packed and spawn ({load()})")
         print(f"{'N':>7} {'spawn steps/s':>14} {'exp':>5} {'packed steps/s':>15} {'exp':>5}")

@@ -105,6 +105,36 @@ def test_two_half_steps_equal_one_step(x, y, a, v, u, dt):
 # ------------------------------------------------------------------------------------------
 
 
+def _arc_step_expression(poses, v, u, dt):
+    """integrate_unicycle as the plain expression it was before working in place."""
+    x, y, a = poses
+    da = u * dt
+    small = np.abs(da) < 1e-9
+    half = 0.5 * da
+    with np.errstate(invalid="ignore", divide="ignore"):
+        chord = np.where(small, v * dt, v * np.sin(half) / np.where(small, 1.0, u) * 2.0)
+    mid = a + half
+    w = np.mod(a + da + np.pi, 2 * np.pi) - np.pi
+    return np.vstack([x + chord * np.cos(mid), y + chord * np.sin(mid),
+                      np.where(w == -np.pi, np.pi, w)])
+
+
+def test_in_place_integrator_equals_the_expression_bit_for_bit():
+    """The buffered integrator (np.mod only outside (0, 2 pi)) on random and boundary values:
+    headings at +-pi, +-0, whole turns, turn rates of +-0, tiny, and a half turn per step."""
+    rng = np.random.default_rng(4)
+    for trial in range(60):
+        n = 2000
+        a = (rng.choice([np.pi, -np.pi, 0.0, -0.0, 1e-300, 7.0, -7.0, 100.0, 2 * np.pi], n)
+             if trial % 2 else rng.uniform(-4 * np.pi, 4 * np.pi, n))
+        p = np.vstack([rng.uniform(-50.0, 50.0, (2, n)), a])
+        v = rng.choice([0.0, -0.0, 2.0, 0.7], n)
+        u = rng.choice([0.0, -0.0, 1e-12, 3.2, -3.2, np.pi / 0.05, -np.pi / 0.05, 1.3], n)
+        dt = float(rng.choice([0.05, 0.033, 1.0]))
+        got, want = integrate_unicycle(p, v, u, dt), _arc_step_expression(p, v, u, dt)
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+
+
 def test_spawn_annulus_respects_radii_sector_spacing():
     """Section IV-A setting: agents in an annulus sector around O, at least min_spacing apart."""
     p = spawn_annulus(80, 10.0, 30.0, np.random.default_rng(1), min_spacing=2.5,

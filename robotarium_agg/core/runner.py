@@ -360,8 +360,8 @@ class SignOnlyPolicy:
     fast : bool
         Use the fused small-swarm step of :mod:`~robotarium_agg.core.fastpath` where it
         applies (default True): the all-pairs sensing (``sensing_method="pairs"``, or
-        ``"auto"`` up to 150 agents) and, for a :class:`SwarmController` fed by the sensing
-        itself (no ``measurement_transform``, nobody removed), the law.  Bit-identical
+        ``"auto"`` up to 150 agents) and, at any N, for a :class:`SwarmController` fed by the
+        sensing itself (no ``measurement_transform``, nobody removed), the law.  Bit-identical
         results; False keeps the reference path (sensing functions and
         :meth:`SwarmController.step`) everywhere.
     """
@@ -423,8 +423,8 @@ class SignOnlyPolicy:
         pairs = sensing_method == "pairs" or (sensing_method == "auto" and self.n <= 150)
         if self.fast and pairs and fused_supported(self.n, self.obstacles):
             self._fused_sensor = FusedSensor(self.prepared, self.obstacles)
-            if type(self.controller) is SwarmController:
-                self._fused_law = FusedLaw(self.controller)
+        if self.fast and type(self.controller) is SwarmController and self.n:
+            self._fused_law = FusedLaw(self.controller)
 
     def decide(self, poses: FloatArray, t: float) -> SignOnlyDecision:
         """Sense, (remove), decide, (pipeline) at time ``t`` [s]; ``poses`` (3, N) float64."""

@@ -86,7 +86,13 @@ def integrate_unicycle(poses: FloatArray, v: FloatArray, u: FloatArray, dt: floa
     np.add(y, mid, out=oy)
     np.add(a, da, out=oa)
     np.add(oa, np.pi, out=oa)
-    np.mod(oa, 2 * np.pi, out=oa)
+    # mod(x, 2 pi) is x itself, exactly, for 0 < x < 2 pi (fmod is exact and needs no sign
+    # fix there): only the other headings (and x = -0.0, which mod turns into +0.0) go
+    # through np.mod
+    wrap = oa <= 0.0
+    wrap |= oa >= 2 * np.pi
+    if np.count_nonzero(wrap):
+        oa[wrap] = np.mod(oa[wrap], 2 * np.pi)
     np.subtract(oa, np.pi, out=oa)              # in [-pi, pi)
     minus_pi = oa == -np.pi
     if np.count_nonzero(minus_pi):
@@ -266,6 +272,11 @@ class SwarmSim(RunnerDriven):
         Fault/noise seams of :class:`~robotarium_agg.core.runner.Runner`.
     measurement_transform : callable, optional
         Seam of :class:`~robotarium_agg.core.runner.SignOnlyPolicy`.
+    fast : bool
+        The fused step of :mod:`~robotarium_agg.core.fastpath` where it applies (default
+        True, bit-identical); False keeps the reference sensing functions and
+        :meth:`~robotarium_agg.core.controller.SwarmController.step` (``bench/bench_sim.py``'s
+        reference, with ``neighbour_skin=None``).
     """
 
     def __init__(self, gains: Gains | Sequence[Gains], poses: FloatArray, dt: float = 0.05,
@@ -276,7 +287,8 @@ class SwarmSim(RunnerDriven):
                  speed_recovery: str = "eq20", controller: Any = None,
                  *, pose_transform: Callable[[FloatArray, float], FloatArray] | None = None,
                  command_transform: Callable[[FloatArray, float], FloatArray] | None = None,
-                 measurement_transform: Callable[[Any, float], Any] | None = None) -> None:
+                 measurement_transform: Callable[[Any, float], Any] | None = None,
+                 fast: bool = True) -> None:
         self.world = OpenPlaneWorld(poses, positive(dt, "dt"))
         self.n = self.world.poses.shape[1]
         self.dt = self.world.time_step
@@ -292,7 +304,7 @@ class SwarmSim(RunnerDriven):
                                      track_min_pair=True, remove_within=remove_at_target,
                                      speed_recovery=speed_recovery, controller=controller,
                                      neighbour_skin=neighbour_skin,
-                                     measurement_transform=measurement_transform)
+                                     measurement_transform=measurement_transform, fast=fast)
         self.remove_at_target = self.policy.remove_within
         self.speed_recovery = speed_recovery
         self.controller: Any = self.policy.controller
