@@ -819,21 +819,28 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
         d_cs = d_c.take(order)
     if not isinstance(lo, float):
         lo, hi = lo.take(order), hi.take(order)
+    # each direction's candidates as (source, distance, entry): entry e < m is near pair e
+    # seen from p (offset x_q - x_p), e >= m pair e - m seen from q (offset 0.0 - that,
+    # the reverse difference x_p - x_q bit for bit, signed zero included: x - x is +0.0 both
+    # ways, and atan2(+0.0, -1) = pi but atan2(-0.0, -1) = -pi)
+    m = len(p)
     parts = []
-    for src, dst, ddx, ddy in ((p, q, dx1, dy1), (q, p, 0.0 - dx1, 0.0 - dy1)):
-        # 0.0 - dx is the reverse difference x_i - x_j bit for bit, signed zero included
-        # (x - x is +0.0 both ways; atan2(+0.0, -1) = pi but atan2(-0.0, -1) = -pi)
+    for src, sign, offset in ((p, 1.0, 0), (q, -1.0, m)):
+        ent = None
+        dd = d1
         if not uniform:
-            keep = _where(d1 <= d_cs[src])
-            src, dst, dd, ddx, ddy = src[keep], dst[keep], d1[keep], ddx[keep], ddy[keep]
-        else:
-            dd = d1
+            ent = _where(d1 <= d_cs.take(src))
+            src, dd = src[ent], d1[ent]
+        ddx, ddy = (dx1, dy1) if ent is None else (dx1[ent], dy1[ent])
         # cone test |delta| <= delta_c + tol through cos(delta) d = e . heading against
         # (cos(delta_c + tol) +/- band) d, decided by the reference's exact bearing only
         # within _COS_BAND of the edge (where the rounding of either could matter), so the
-        # decision is the reference's; d = 0 (a coincident agent, bearing 0) is inside
+        # decision is the reference's; d = 0 (a coincident agent, bearing 0) is inside.
+        # sign * (e . h) is the reversed offset's dot product exactly (a negation)
         c = ddx * cas.take(src)
         c += ddy * sas.take(src)
+        if sign < 0:
+            np.negative(c, out=c)
         if isinstance(lo, float):
             inside = c >= lo * dd
             unsure = _where(c > hi * dd)
@@ -843,29 +850,45 @@ def _listed_choice(xy: FloatArray, alpha: FloatArray, d_c: FloatArray, delta_c: 
         unsure = unsure[~inside[unsure]]
         if len(unsure):
             su = order[src[unsure]]
-            bu = _wrap(np.arctan2(ddy[unsure], ddx[unsure]) - alpha[su])
+            if sign < 0:
+                bu = _wrap(np.arctan2(0.0 - ddy[unsure], 0.0 - ddx[unsure]) - alpha[su])
+            else:
+                bu = _wrap(np.arctan2(ddy[unsure], ddx[unsure]) - alpha[su])
             inside[unsure] = np.abs(bu) <= delta_c[su] + _EDGE_TOL
         ok = _where(inside)
-        parts.append((src[ok], dst[ok], dd[ok], ddx[ok], ddy[ok]))
-    src, dst, dd, ddx, ddy = (np.concatenate([p0, p1]) for p0, p1 in zip(*parts, strict=True))
-    sel = _closest_in_order(src, dst, dd, n, order)
+        e = ok if ent is None else ent[ok]
+        parts.append((src[ok], dd[ok], e + offset if offset else e))
+    src, dd, ent = (np.concatenate([p0, p1]) for p0, p1 in zip(*parts, strict=True))
+    sel = _closest_entries(src, dd, ent, n, order, p, q, m)
+    e = ent[sel]
+    rev = e >= m
+    k = np.where(rev, e - m, e)
+    ex, ey = dx1[k], dy1[k]
+    if np.count_nonzero(rev):
+        ex[rev] = 0.0 - ex[rev]
+        ey[rev] = 0.0 - ey[rev]
     s_sel = order[src[sel]]
-    idx[s_sel] = order[dst[sel]]
+    idx[s_sel] = order[np.where(rev, p[k], q[k])]
     ed = dd[sel]
     dist[s_sel] = ed
-    return idx, dist, s_sel, ddx[sel], ddy[sel], ed, mp
+    return idx, dist, s_sel, ex, ey, ed, mp
 
 
-def _closest_in_order(src: NDArray[np.int64], dst: NDArray[np.int64], d: FloatArray, n: int,
-                      order: NDArray[np.int64]) -> NDArray[np.int64]:
-    """:func:`_closest` on pairs given as positions in ``order``: the entries that are their
-    source's closest, ties to the lowest agent index ``order[dst]`` (indices into ``src``)."""
+def _closest_entries(src: NDArray[np.int64], d: FloatArray, ent: NDArray[np.int64], n: int,
+                     order: NDArray[np.int64], p: NDArray[np.int64], q: NDArray[np.int64],
+                     m: int) -> NDArray[np.int64]:
+    """:func:`_closest` for :func:`_listed_choice`'s entries (sources as positions in
+    ``order``, entry ``e`` the near pair ``e`` seen from ``p`` or, ``e >= m``, pair ``e - m``
+    seen from ``q``): the entries that are their source's closest, ties to the lowest agent
+    index (indices into ``src``)."""
     if len(src) == 0:
         return np.zeros(0, dtype=np.int64)
     best = np.full(n, np.inf)
     np.minimum.at(best, src, d)
     cand = _where(d == best.take(src))
-    cs, cd = src[cand], order.take(dst[cand])
+    cs, ce = src[cand], ent[cand]
+    crev = ce >= m
+    cd = order.take(np.where(crev, p.take(ce - m, mode="clip"), q.take(ce, mode="clip")))
     lowest = np.full(n, n, dtype=np.int64)
     np.minimum.at(lowest, cs, cd)
     return cand[cd == lowest.take(cs)]
