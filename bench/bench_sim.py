@@ -27,6 +27,7 @@ A second table times the current method alone up to 100,000 agents and fits the 
 
     python bench/bench_sim.py                    # N = 50 ... 10000, then the scaling table
     python bench/bench_sim.py --sizes 800 --no-scaling
+    python bench/bench_sim.py --scaling-only     # only the scaling table
 """
 
 from __future__ import annotations
@@ -142,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scaling", type=int, nargs="+",
                     default=[1000, 3000, 10000, 30000, 100000])
     ap.add_argument("--no-scaling", action="store_true")
+    ap.add_argument("--scaling-only", action="store_true", help="skip the lockstep table")
     ap.add_argument("--pairs", action="store_true", help="also time the all-pairs method")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--chunks", type=int, default=9, help="alternating chunks per state")
@@ -158,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     print(header)
     print("-" * len(header))
     all_ok = True
-    for n in args.sizes:
+    for n in [] if args.scaling_only else args.sizes:
         for name, make in (("spawn", spawn_state), ("packed", packed_state)):
             poses = make(n, args.seed)
             chunk = 20 if n <= 2000 else 6
@@ -188,7 +190,9 @@ def main(argv: list[str] | None = None) -> int:
             for name, make in (("spawn", spawn_state), ("packed", packed_state)):
                 sim = SwarmSim(G, make(n, args.seed), dt=0.05, sensing_method="kdtree")
                 sim.step()
-                t = median_step_time(sim, max(5, min(100, 400_000 // n)))
+                # at least two list-rebuild periods (~7 steps each) per chunk, so that every
+                # chunk pays its share of rebuilds
+                t = median_step_time(sim, max(14, min(100, 400_000 // n)))
                 exp = "-"
                 if name in prev:
                     n0, t0_ = prev[name]
@@ -197,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
                 cells.append(f"{1 / t:>14.1f} {exp:>5}" if name == "spawn"
                              else f"{1 / t:>15.1f} {exp:>5}")
             print(f"{n:>7} " + " ".join(cells), flush=True)
-        print("exp = log(t_N / t_prev) / log(N / N_prev), seconds per step (median of 5 chunks)")
+        print("exp = log(t_N / t_prev) / log(N / N_prev), seconds per step (median of 5 chunks of >= 14 steps)")
     print(f"\n# end: {load()}")
     return 0 if all_ok else 1
 
