@@ -126,3 +126,13 @@ def test_curves_keep_one_colour_per_method_and_a_legend_of_all(tmp_path, monkeyp
         assert all(len(c) == 1 for c in colours.values()), colours
         assert colours["ours"] != colours["paper"]
         assert sorted(t.get_text() for t in fig.legends[0].get_texts()) == ["ours", "paper"]
+
+
+def test_only_levels_runs_a_subset_of_each_faults_levels() -> None:
+    cfg = RobustnessConfig(("cone_false_negative", "dead"), ("ours_filtered",), (8,), (0,), 1.0,
+                           only_levels=(0.05, 0.1))
+    assert cfg.levels("cone_false_negative") == (0.05, 0.1)
+    assert cfg.levels("dead") == (0.05, 0.1)
+    assert [(r.fault, r.level) for r in expand(cfg)] == [
+        ("none", 0.0), ("cone_false_negative", 0.05), ("cone_false_negative", 0.1),
+        ("dead", 0.05), ("dead", 0.1)]

@@ -107,6 +107,9 @@ class AggregationAdapter:
         safety net and the check distance keep the true poses), ``f(meas, t)`` between sensing
         and the controller, ``f(commands, t)`` on the controller's command **before** the wheel
         saturation (what is sent stays wheel-feasible, as a real robot's wheels would make it).
+    near_measurement_transform : callable, optional
+        ``f(near, t)`` between the near sensor of a ``controller`` with a ``near_range`` and
+        that controller (the same seam of :class:`~robotarium_agg.core.runner.SignOnlyPolicy`).
     fast : bool
         The fused small-swarm step (:mod:`robotarium_agg.core.fastpath`) and the command
         pipeline's feasible-command shortcut (default True; bit-identical results). False
@@ -122,6 +125,7 @@ class AggregationAdapter:
                  pose_transform: Callable[[FloatArray, float], FloatArray] | None = None,
                  command_transform: Callable[[FloatArray, float], FloatArray] | None = None,
                  measurement_transform: Callable[[Any, float], Any] | None = None,
+                 near_measurement_transform: Callable[[Any, float], Any] | None = None,
                  fast: bool = True) -> None:
         self.backend = backend
         self.gains = gains
@@ -141,6 +145,7 @@ class AggregationAdapter:
                                      enter_ring=enter_ring, pipeline=self.commands,
                                      controller=controller, sensing_pose_transform=pose_transform,
                                      measurement_transform=measurement_transform,
+                                     near_measurement_transform=near_measurement_transform,
                                      nominal_transform=command_transform, fast=fast)
         self.controller: SwarmController = self.policy.controller
         self.model: SensorModel = self.policy.model

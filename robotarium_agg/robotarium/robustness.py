@@ -12,6 +12,14 @@ Reported per run: rps's own verifier counters (``_errors``: ``robots_too_close``
 ``robots_outside_boundaries`` steps, ``exceeded_actuator_limits`` steps), our own counters,
 how many robots end inside ``R_th``, their mean distance to O, the smallest collision-check
 distance, and (ToF runs) how often the ray bits agreed with the pose bits on the same poses.
+``method`` picks the law: ``"paper"`` (eqs. 2, 6, 20), ``"ours"`` (the tight law,
+:mod:`robotarium_agg.core.tight_law` with ``TIGHT_GTERNAL``, as in its Robotarium submission)
+or ``"ours_filtered"`` (the same behind :mod:`robotarium_agg.core.sign_filter`'s
+``FILTER_PAPER_SCALE``, the same step counts at rps's 0.033 s step).  The tight law's near
+sensor gets the measurement fault bound a second time (its own draws), as in the open-plane
+study; in the ToF mode its in-cone bit and sgn delta come from the same rays (range ``d_b``,
+half-angle pi/2: the same five rays).
+
 A run is **verifier-clean** when rps counts no collision and no boundary exit (actuator
 warnings do not stop a submission: robotarium-facts / ``debug()``).
 
@@ -40,6 +48,7 @@ from .scenarios import ring
 __all__ = ["RpsFaultRun", "arena_segments", "run_rps"]
 
 SENSING = ("pose", "tof")
+METHODS = ("paper", "ours", "ours_filtered")
 
 
 @dataclass(frozen=True)
@@ -53,6 +62,18 @@ class RpsFaultRun:
     n: int = 20
     duration: float = 90.0
     skip_init: bool = True
+    method: str = "paper"
+
+
+def _controller(method: str, gains: Gains | list[Gains], n: int, dt: float) -> Any:
+    """``None`` (the adapter's paper law) or the tight law, filtered or not."""
+    if method == "paper":
+        return None
+    from ..core.tight_law import TIGHT_GTERNAL, TightController
+    if method == "ours":
+        return TightController(gains, n, TIGHT_GTERNAL, dt=dt)
+    from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
+    return FilteredTightController(gains, n, TIGHT_GTERNAL, FILTER_PAPER_SCALE, dt=dt)
 
 
 def arena_segments(arena: tuple[float, float, float, float] = ARENA) -> np.ndarray:
@@ -68,12 +89,14 @@ def run_rps(run: RpsFaultRun) -> dict[str, Any]:
 
     if run.sensing not in SENSING:
         raise OptionError(f"sensing: expected one of {list(SENSING)}, got {run.sensing!r}")
+    if run.method not in METHODS:
+        raise OptionError(f"method: expected one of {list(METHODS)}, got {run.method!r}")
     if run.fault != NONE and run.fault not in FAULTS:
         raise OptionError(f"fault: expected one of {[NONE, *FAULTS]}, got {run.fault!r}")
     positive(run.duration, "duration")
     t0 = time.perf_counter()
     sc = ring(run.n, run.seed)
-    g_rng, f_rng = np.random.default_rng([run.seed, 13]).spawn(2)
+    g_rng, f_rng, near_rng = np.random.default_rng([run.seed, 13]).spawn(3)
     gains: Gains | list[Gains] = sc.gains
     kind = FAULTS.get(run.fault)
     faults = []
@@ -94,6 +117,9 @@ def run_rps(run: RpsFaultRun) -> dict[str, Any]:
              "tof_in_fov": 0}
     fault_measure = hooks.measurement_transform
     measure = fault_measure
+    ctrl = _controller(run.method, gains, sc.n, session.constants.time_step)
+    near_fault = None if ctrl is None else bind_all(faults, sc.n, near_rng).measurement_transform
+    near_measure = near_fault
     if tof:
         geo = session.distance_sensor_geometry()
         sensor = ToFSensor(geometry=geo["geometry"], d_c=sc.gains.d_c, delta_c=sc.gains.delta_c,
@@ -112,13 +138,25 @@ def run_rps(run: RpsFaultRun) -> dict[str, Any]:
             return out if fault_measure is None else fault_measure(out, t)
 
         measure = rays
+        if ctrl is not None:
+            near_sensor = ToFSensor(geometry=geo["geometry"], d_c=ctrl.near_range,
+                                    delta_c=ctrl.near_half_angle,
+                                    robot_radius=geo["robot_radius"],
+                                    center_offset=geo["center_offset"])
+
+            def near_rays(meas: SignMeasurements, t: float) -> SignMeasurements:
+                out = with_tof_cone(meas, near_sensor.cone(session.get_distances()))
+                return out if near_fault is None else near_fault(out, t)
+
+            near_measure = near_rays
     steps = max(1, round(run.duration / session.constants.time_step))
     try:
         ad = AggregationAdapter(_SessionBackend(session), gains, sc.n, target=sc.target,
                                 obstacles=sc.obstacles, enter_ring=sc.enter_ring,
                                 pose_transform=hooks.pose_transform,
                                 measurement_transform=measure,
-                                command_transform=hooks.command_transform)
+                                near_measurement_transform=near_measure,
+                                command_transform=hooks.command_transform, controller=ctrl)
         for _ in range(steps):
             ad.step()
         errors = session.simulator_errors()
@@ -131,6 +169,7 @@ def run_rps(run: RpsFaultRun) -> dict[str, Any]:
     clean = errors.get("robots_too_close", 0) == 0 and errors.get("robots_outside_boundaries", 0) == 0
     out: dict[str, Any] = {
         "fault": run.fault, "level": run.level, "seed": run.seed, "sensing": run.sensing,
+        "method": run.method,
         "n": sc.n, "duration_s": steps * session.constants.time_step,
         "rps_too_close": errors.get("robots_too_close", 0),
         "rps_outside": errors.get("robots_outside_boundaries", 0),

@@ -14,7 +14,7 @@ FAULT_NAMES = ("flip_theta_dot", "flip_in_cone", "flip_sgn_delta", "flip_in_ring
                "cone_false_negative", "cone_false_positive", "pose_position", "pose_heading",
                "actuation", "speed_spread", "latency", "dead")
 EXECUTORS = ("serial", "process", "dask")
-METHOD_NAMES = ("paper", "ours")
+METHOD_NAMES = ("paper", "ours", "ours_filtered")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -39,6 +39,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=positive_int, default=None, help="override: seeds 0..K-1")
     p.add_argument("--faults", nargs="+", default=None, choices=FAULT_NAMES,
                    help="only these fault kinds")
+    p.add_argument("--levels", type=float, nargs="+", default=None,
+                   help="only these of each fault's levels (a bounded subset, e.g. at N = 800)")
     p.add_argument("--methods", nargs="+", default=None, choices=METHOD_NAMES,
                    help="only these methods (default: all)")
     p.add_argument("--report-only", action="store_true",
@@ -59,6 +61,8 @@ def main(args: argparse.Namespace) -> int:
         over["faults"] = tuple(args.faults)
     if args.methods:
         over["methods"] = tuple(args.methods)
+    if args.levels:
+        over["only_levels"] = tuple(args.levels)
     if over:
         cfg = RobustnessConfig(**{**cfg.__dict__, **over})
     out = Path(args.out)

@@ -95,14 +95,24 @@ def _ours(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
     return TightController(g, n, TIGHT_PAPER_SCALE, dt=dt)
 
 
+def _ours_filtered(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
+    from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
+    from ..core.tight_law import TIGHT_PAPER_SCALE
+    return FilteredTightController(g, n, TIGHT_PAPER_SCALE, FILTER_PAPER_SCALE, dt=dt)
+
+
 #: Methods: name -> controller factory ``(gains, n, dt) -> controller``.  ``paper``: the paper's
 #: law (eqs. 2, 6, 20).  ``ours``: the tight sign-only law of the compactness study
 #: (:mod:`robotarium_agg.core.tight_law`, ``TIGHT_PAPER_SCALE``); it also reads a near sensor
 #: (range ``d_b``, its own cone), which gets the same measurement fault bound a second time
-#: (its own draws, its own delay line under latency).
+#: (its own draws, its own delay line under latency).  ``ours_filtered``: the same law behind
+#: the sign-only measurement filter of :mod:`robotarium_agg.core.sign_filter`
+#: (``FILTER_PAPER_SCALE``: near cone bit held 1 step, homing bits debounced over 3 steps, a
+#: speed resume after short BLOCKED spells); the faults act on the raw bits, before the filter.
 METHODS: dict[str, Callable[[Gains | Sequence[Gains], int, float], Any]] = {
     "paper": lambda g, n, dt: SwarmController(g, n),
     "ours": _ours,
+    "ours_filtered": _ours_filtered,
 }
 
 
@@ -220,6 +230,8 @@ class RobustnessConfig:
     seeds: tuple[int, ...]
     duration: float
     quick: bool = False
+    #: run only these levels of each fault kind (those of its ``levels`` or ``quick`` it has)
+    only_levels: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for f in self.faults:
@@ -234,7 +246,10 @@ class RobustnessConfig:
 
     def levels(self, fault: str) -> tuple[float, ...]:
         k = FAULTS[fault]
-        return k.quick if self.quick else k.levels
+        lv = k.quick if self.quick else k.levels
+        if self.only_levels is None:
+            return lv
+        return tuple(x for x in lv if any(math.isclose(x, y) for y in self.only_levels))
 
     @classmethod
     def preset(cls, name: str) -> RobustnessConfig:
