@@ -63,6 +63,24 @@ class _Cache:
     u_prev: FloatArray | None = None
 
 
+#: All-pairs patterns shared by every SparseBarrier (they depend on N, the speed rows and the
+#: walls only), most recent last; a few are kept.
+_ALL_PAIRS: dict[tuple[int, bytes, bool], Pattern] = {}
+_ALL_PAIRS_KEPT = 8
+
+
+def _all_pairs_pattern(n: int, G: FloatArray, walls: bool) -> Pattern:
+    """The pattern of every pair of ``n`` agents, built once per ``(n, G, walls)``."""
+    key = (n, G.tobytes(), walls)
+    pattern = _ALL_PAIRS.pop(key, None)
+    if pattern is None:
+        pattern = build_pattern(n, all_pairs(n), G, walls)
+    _ALL_PAIRS[key] = pattern
+    while len(_ALL_PAIRS) > _ALL_PAIRS_KEPT:
+        del _ALL_PAIRS[next(iter(_ALL_PAIRS))]
+    return pattern
+
+
 class SparseBarrier:
     """Centralized single-integrator barrier certificate, sparse and warm-started.
 
@@ -273,11 +291,16 @@ class SparseBarrier:
                 if np.array_equal(pairs, cache.pattern.pairs):
                     return cache.pattern, False
                 return self._new_pattern(x, pairs), True
-        pairs = all_pairs(n) if self._all else candidate_pairs(x, self.search_radius)
-        return self._new_pattern(x, pairs), True
+        if self._all:
+            return self._new_pattern(x, None), True
+        return self._new_pattern(x, candidate_pairs(x, self.search_radius)), True
 
-    def _new_pattern(self, x: FloatArray, pairs: IntArray) -> Pattern:
-        pattern = build_pattern(x.shape[1], pairs, self._G, self.params.boundary is not None)
+    def _new_pattern(self, x: FloatArray, pairs: IntArray | None) -> Pattern:
+        walls = self.params.boundary is not None
+        if pairs is None:  # every pair: the pattern does not depend on the state
+            pattern = _all_pairs_pattern(x.shape[1], self._G, walls)
+        else:
+            pattern = build_pattern(x.shape[1], pairs, self._G, walls)
         u_prev = self._cache.u_prev if self._cache is not None else None
         self._cache = _Cache(pattern=pattern, x_build=x.copy(), u_prev=u_prev)
         self.counters.rebuilds += 1

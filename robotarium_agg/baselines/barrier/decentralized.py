@@ -141,7 +141,10 @@ def solve_agent_qps(ax: FloatArray, ay: FloatArray, d: FloatArray, u_nom: FloatA
         new = pend < 0
         if np.any(new):  # pick the most violated row that is not active
             rn = r_idx[new]
-            sm = dw[rn] - ax[rn] * ux[rn, None] - ay[rn] * uy[rn, None]
+            if len(rn) == m:  # every agent (the first iteration): no gathers
+                sm = dw - ax * ux[:, None] - ay * uy[:, None]
+            else:
+                sm = dw[rn] - ax[rn] * ux[rn, None] - ay[rn] * uy[rn, None]
             for c in (0, 1):
                 has = act[rn, c] >= 0
                 sm[np.flatnonzero(has), act[rn[has], c]] = np.inf

@@ -103,6 +103,18 @@ def layout_for(pattern: Pattern, G: FloatArray) -> PaddedRows:
     return rows
 
 
+def _most_violated(agents: NDArray[np.int64], add: NDArray[np.int64], viol: FloatArray,
+                   n_agents: int) -> NDArray[np.int64]:
+    """The rows of ``add`` that are the most violated at each of their agents (the dummy agent
+    ``n_agents`` of one-agent rows does not compete)."""
+    best = np.full(n_agents + 1, -np.inf)
+    ag = agents[add]
+    np.maximum.at(best, ag[:, 0], viol)
+    np.maximum.at(best, ag[:, 1], viol)
+    ok = (viol >= best[ag[:, 0]]) & ((viol >= best[ag[:, 1]]) | (ag[:, 1] == n_agents))
+    return add[ok]
+
+
 def _transpose_times(agents: NDArray[np.int64], V: FloatArray, lam: FloatArray,
                      n_agents: int) -> FloatArray:
     """``C_S^T lam`` as (N + 1, 2) (the dummy agent's row is junk-free: zero vectors)."""
@@ -217,6 +229,8 @@ class DenseActiveSetBackend:
         u = un
         kkt = np.inf
         it = 0
+        cautious = False
+        S_prev: tuple[NDArray[np.int64], FloatArray, FloatArray] | None = None
         while it < self.max_iter:
             it += 1
             lam = np.zeros(rows.n_rows)
@@ -229,11 +243,19 @@ class DenseActiveSetBackend:
             if kkt <= tol:
                 break
             if len(S) and float(np.max(np.abs(lam[S]))) > _BLOWUP:
-                break  # dependent rows entered together: the iteration is lost
+                if cautious or S_prev is None:
+                    break  # the iteration is lost
+                # dependent rows entered together: back one step, one row per agent from now
+                cautious = True
+                S, lam, s = S_prev
             in_s = np.zeros(rows.n_rows, dtype=bool)
             in_s[S] = True
             new = in_s & (lam >= -tol)
-            new[~in_s & (s < -tol)] = True
+            add = np.flatnonzero(~in_s & (s < -tol))
+            if cautious:
+                add = _most_violated(rows.agents, add, -s[add], na)
+            new[add] = True
+            S_prev = (S, lam, s)
             if np.array_equal(np.flatnonzero(new), S):
                 break  # settled but not certified (inconsistent or degenerate set)
             S = np.flatnonzero(new)
