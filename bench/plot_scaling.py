@@ -3,7 +3,8 @@
 Measures (and prints) everything it plots, in this run:
 
 - the open-plane simulator (``SwarmSim``, Table I simulation gains, packed state of
-  ``bench_sim.py``): the current neighbour-list method and the reference (a k-d tree per step);
+  ``bench_sim.py``): the current defaults and the reference of ``bench_sim.py`` (a k-d tree
+  per step and ``SwarmController.step``);
 - the barrier certificate along the ``bench_barrier.py`` trajectory, warm: ``SparseBarrier()``
   (OSQP) and ``solver="components"``; rps v1's barrier (cvxopt, all pairs) if installed;
 
@@ -34,12 +35,16 @@ MATLAB_S_PER_AGENT_STEP = 8.5e-3  # external figure (Octave), quoted, not measur
 
 
 def sim_rate(n: int, skin: float | None, budget: float) -> float:
-    """Median steps/s over 5 chunks of the packed state."""
-    sim = SwarmSim(G, packed_state(n, 0), dt=0.05, sensing_method="kdtree", neighbour_skin=skin)
+    """Median steps/s over 5 chunks of the packed state: the defaults (neighbour list, fused
+    law) with a skin, or ``skin=None`` the reference of ``bench_sim.py`` (a k-d tree per step
+    and ``SwarmController.step``)."""
+    sim = SwarmSim(G, packed_state(n, 0), dt=0.05, sensing_method="kdtree", neighbour_skin=skin,
+                   fast=skin is not None)
     sim.step()
     t0 = time.perf_counter()
     sim.step()
-    steps = max(3, min(100, int(budget / max(time.perf_counter() - t0, 1e-6) / 5)))
+    # at least two list-rebuild periods (~7 steps) per chunk
+    steps = max(14, min(100, int(budget / max(time.perf_counter() - t0, 1e-6) / 5)))
     return 1.0 / median_step_time(sim, steps)
 
 
@@ -87,7 +92,7 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    fig, ax = plt.subplots(figsize=(7.5, 5.4))
     styles = {"simulator, neighbour list (steps/s)": ("C0", "o", "-"),
               "simulator, k-d tree per step (steps/s)": ("C0", "s", "--"),
               "barrier, OSQP warm (calls/s)": ("C1", "^", "-"),
@@ -103,10 +108,12 @@ def main() -> None:
     ax.set_ylabel("steps per second (simulator) / calls per second (barrier)")
     ax.set_title("Scaling on a shared 2-core machine (one run)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7.5, loc="lower left")
+    # outside the axes, below them: never over a curve
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncols=2,
+              borderaxespad=0.0)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(args.out, dpi=120)
+    fig.savefig(args.out, dpi=120, bbox_inches="tight")
     print(f"wrote {args.out}")
 
 
