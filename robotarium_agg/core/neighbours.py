@@ -24,6 +24,7 @@ numpy and scipy only.
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -123,6 +124,9 @@ class NeighbourList:
 #: k-d tree is used instead.
 MAX_CELLS_PER_AGENT = 16
 
+#: comparisons per block of :func:`cell_pairs` (its temporaries, a few bytes each, stay in cache)
+_BLOCK = 1 << 16
+
 #: the listed radius is widened by this fraction, so that rounding of the squared distance can
 #: never drop a pair within the radius
 _WIDEN = 1e-9
@@ -150,9 +154,9 @@ def cell_pairs(xy: FloatArray, r: float, *, sorted_space: bool = False
     agents are sorted by cell (square cells of side ``r``, so that a pair within ``r`` is in
     the same or adjacent cells); each agent is compared with the agents after it in its own
     cell and with every agent of the cells at offsets (+1, 0), (-1, +1), (0, +1), (+1, +1),
-    so each pair of cells is visited once.  The comparisons are generated as one ragged
-    expansion (``repeat`` and ``arange``), the distances computed on the cell-sorted
-    coordinates.
+    so each pair of cells is visited once.  The comparisons are generated as ragged
+    expansions (``repeat`` and ``arange``) over blocks of agents, the distances computed on the
+    cell-sorted coordinates.
     """
     n = xy.shape[1]
     x, y = xy[0], xy[1]
@@ -177,25 +181,41 @@ def cell_pairs(xy: FloatArray, r: float, *, sorted_space: bool = False
     begin = start[nk]
     end = start[nk + 1]
     begin[:, 0] = np.arange(1, n + 1)
-    length = (end - begin).ravel()
-    total = int(length.sum())
-    if total == 0:
+    length = end - begin                                     # (N, 5)
+    xs, ys = x[order], y[order]
+    r2 = (r * (1 + _WIDEN)) ** 2
+    # in blocks of agents with at most _BLOCK comparisons each, so that the temporaries stay
+    # in cache at 10^5 agents; the pairs found are the same
+    per_agent = length.sum(axis=1)
+    cum = np.cumsum(per_agent)
+    cuts = np.searchsorted(cum, np.arange(_BLOCK, int(cum[-1]) if n else 0, _BLOCK))
+    bounds = [0, *np.unique(cuts + 1).tolist(), n]
+    found_p, found_q = [], []
+    for a0, a1 in itertools.pairwise(bounds):
+        if a1 <= a0:
+            continue
+        ln = length[a0:a1].ravel()
+        total = int(ln.sum())
+        if total == 0:
+            continue
+        # ragged expansion: entry e of length L_e gives positions begin_e ... begin_e + L_e - 1
+        src = np.repeat(np.arange(a0, a1, dtype=np.int32), per_agent[a0:a1])
+        shift = begin[a0:a1].ravel() - (np.cumsum(ln) - ln)
+        dst = np.repeat(shift.astype(np.int32), ln)
+        dst += np.arange(total, dtype=np.int32)
+        dx = xs[dst] - xs[src]
+        dy = ys[dst] - ys[src]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        keep = (dx <= r2).nonzero()[0]
+        found_p.append(src[keep])
+        found_q.append(dst[keep])
+    if not found_p:
         none = np.zeros(0, dtype=np.int64)
         return (order, none, none) if sorted_space else (none, none)
-    # ragged expansion: entry e of length L_e gives positions begin_e ... begin_e + L_e - 1
-    src = np.repeat(np.arange(n, dtype=np.int32), length.reshape(n, 5).sum(axis=1))
-    shift = begin.ravel() - (np.cumsum(length) - length)
-    dst = np.repeat(shift.astype(np.int32), length)
-    dst += np.arange(total, dtype=np.int32)
-    xs, ys = x[order], y[order]
-    dx = xs[dst] - xs[src]
-    dy = ys[dst] - ys[src]
-    dx *= dx
-    dy *= dy
-    dx += dy
-    r2 = (r * (1 + _WIDEN)) ** 2
-    keep = np.flatnonzero(dx <= r2)
-    ps, qs = src[keep].astype(np.int64), dst[keep].astype(np.int64)
+    ps = np.concatenate(found_p).astype(np.int64)
+    qs = np.concatenate(found_q).astype(np.int64)
     a, b = order[ps], order[qs]
     if not sorted_space:
         return np.minimum(a, b), np.maximum(a, b)
