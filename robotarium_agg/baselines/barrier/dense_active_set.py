@@ -130,17 +130,18 @@ def _project(agents: NDArray[np.int64], V: FloatArray, un: FloatArray, d: FloatA
              delta: float) -> FloatArray:
     """Multipliers ``(C_S C_S^T + delta I)^-1 (C_S u_nom - d_S)`` of the working rows.
 
-    The Gram matrix is summed over the rows' shared agents (elementwise, no BLAS product:
-    OpenBLAS threads on matrices of this size cost more than they save on a loaded machine).
+    The Gram matrix is summed over the rows' shared agents (products of k x 2 blocks, not the
+    k x 2N product, whose OpenBLAS threads cost milliseconds on a loaded machine).
     """
     k = len(d)
-    gram = delta * np.eye(k)
-    for a in (0, 1):
-        for b in (0, 1):
-            same = agents[:, a][:, None] == agents[:, b][None, :]
-            dots = (np.multiply.outer(V[:, a, 0], V[:, b, 0])
-                    + np.multiply.outer(V[:, a, 1], V[:, b, 1]))
-            gram += np.where(same, dots, 0.0)
+    a0, a1 = agents[:, 0], agents[:, 1]
+    v0, v1 = V[:, 0], V[:, 1]
+    # slot pairs (0, 0), (1, 1), (0, 1); (1, 0) is the transpose of (0, 1). The products have
+    # an inner dimension of 2, below OpenBLAS's threading threshold.
+    cross = np.where(a0[:, None] == a1[None, :], v0 @ v1.T, 0.0)
+    gram = (np.where(a0[:, None] == a0[None, :], v0 @ v0.T, 0.0)
+            + np.where(a1[:, None] == a1[None, :], v1 @ v1.T, 0.0) + cross + cross.T)
+    gram.flat[:: k + 1] += delta
     rhs = np.einsum("kac,kac->k", V, un[agents]) - d
     try:
         out = np.linalg.solve(gram, rhs)
