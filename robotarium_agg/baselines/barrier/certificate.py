@@ -115,7 +115,8 @@ class SparseBarrier:
         ``skin = 0`` searches every call and rebuilds only if the pair set changed. Default
         0.05 m: along an aggregation trajectory skins of 0, 0.02, 0.05 and 0.1 m were within
         the machine's timing noise of one another, 0.05 m had the lowest mean at N = 400.
-    solver : {"osqp", "active_set", "cvxpy"}
+    solver : {"osqp", "active_set", "cvxpy", "components", "decentralized", "interior_point",
+              "dense_active_set"}
         ``"osqp"`` (default): OSQP directly, to ``eps_abs``/``eps_rel``. ``"active_set"``: a
         primal-dual active-set method warm-started from the previous call's active set (one
         sparse SPD factorization per iteration, typically 3-5 per call along a trajectory),
@@ -135,6 +136,13 @@ class SparseBarrier:
         exactly in one numpy batch by a dual active-set method (:mod:`.decentralized`; KKT
         residual reported; an infeasible agent QP makes the call ``"infeasible"``): safe for
         every centralized pair row, but not the centralized optimum.
+        ``"interior_point"``: the centralized QP by a sparse interior-point method and a
+        crossover (:mod:`.interior_point`; numpy and scipy, no fallback solver), exact to
+        ``active_set_tol`` in the KKT residual; meant for the dense scenes of thousands of
+        agents. ``"dense_active_set"``: the active-set method with dense numpy solves of the
+        working set's size, warm-started, certified by its KKT residual, handing an unsettled
+        iteration to the interior point (:mod:`.dense_active_set`); meant for rps-sized
+        swarms (up to a few hundred agents).
     policy : {"scale_nominal", "zero", "last_good", "raise"}
         What to return when the solve status is not ``solved`` (infeasible, inaccurate,
         iteration limit, solver error). Each case is counted in :attr:`counters` and recorded

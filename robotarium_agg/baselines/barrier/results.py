@@ -52,7 +52,8 @@ class BarrierResult:
         iteration limit and OSQP was run (then ``iterations`` counts both; see
         :class:`SparseBarrier`). Always False for the other solvers.
     kkt_residual : float
-        ``solver="components"`` and ``"decentralized"``: the KKT (natural) residual
+        ``solver="components"``, ``"decentralized"``, ``"interior_point"`` and
+        ``"dense_active_set"``: the KKT (natural) residual
         ``max_k |min(lam_k, s_k)|`` of the solver's answer, in m/s (NaN for the other solvers).
     """
 
