@@ -63,8 +63,13 @@ def one(run: RpsFaultRun) -> dict[str, str]:
 
 
 def runs(seeds: int, duration: float, tof_seeds: int, methods: tuple[str, ...] = ("paper",),
-         faults: tuple[str, ...] = tuple(LEVELS)) -> list[RpsFaultRun]:
-    """Per method: the no-fault runs (pose, then ToF), then seed-major the faults' levels."""
+         faults: tuple[str, ...] = tuple(LEVELS), only: tuple[float, ...] | None = None
+         ) -> list[RpsFaultRun]:
+    """Per method: the no-fault runs (pose, then ToF), then seed-major the faults' levels
+    (only those in ``only``, if given)."""
+    def keep(lv: float) -> bool:
+        return only is None or any(np.isclose(lv, x) for x in only)
+
     out = []
     for m in methods:
         out += [RpsFaultRun("none", 0.0, s, duration=duration, method=m) for s in range(seeds)]
@@ -72,7 +77,7 @@ def runs(seeds: int, duration: float, tof_seeds: int, methods: tuple[str, ...] =
                 for s in range(tof_seeds)]
         for s in range(seeds):
             out += [RpsFaultRun(f, lv, s, duration=duration, method=m)
-                    for f in faults for lv in LEVELS[f]]
+                    for f in faults for lv in LEVELS[f] if keep(lv)]
     return out
 
 
@@ -120,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="controller time [s]")
         p.add_argument("--methods", nargs="+", choices=METHODS, default=["paper"])
         p.add_argument("--faults", nargs="+", choices=tuple(LEVELS), default=list(LEVELS))
+        p.add_argument("--levels", type=float, nargs="+", default=None,
+                       help="only these of each fault's levels")
         p.add_argument("--summary-only", action="store_true")
 
     def handle(a: argparse.Namespace) -> int:
@@ -129,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         if not a.summary_only:
             done = _existing_keys(path, COLUMNS, KEY)
             todo = [r for r in runs(a.seeds, a.duration, a.tof_seeds, tuple(a.methods),
-                                    tuple(a.faults))
+                                    tuple(a.faults), None if a.levels is None else tuple(a.levels))
                     if (r.method, r.fault, _fmt(float(r.level)), r.sensing, str(r.seed))
                     not in done]
             execute(todo, path, fn=one, columns=COLUMNS, executor="serial")
