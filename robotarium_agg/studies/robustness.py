@@ -392,6 +392,9 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
             nrow = math.ceil(len(faults) / cols)
             fig, axes = plt.subplots(nrow, cols, figsize=(4 * cols, 3 * nrow), squeeze=False)
             for ax, f in zip(axes.flat, faults):
+                # one x position per level run by any method in this panel (methods may have
+                # run different subsets of the levels)
+                grid = sorted({lv for m in methods for lv in points(ok, f, m, n)})
                 for m in methods:
                     pts = points(ok, f, m, n)
                     if not any(lv != 0.0 for lv in pts):  # this method did not run this fault
@@ -408,11 +411,11 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                         q = np.array([np.percentile(_col(rs, col), (25, 50, 75))
                                       for rs in pts.values()])
                         lo, mid, hi = q[:, 0], q[:, 1], q[:, 2]
-                    x = np.arange(len(lv))
+                    x = np.array([grid.index(v) for v in lv])
                     colour = f"C{methods.index(m) % 10}"  # one colour per method, every panel
                     ax.plot(x, mid, marker="o", label=m, color=colour)
                     ax.fill_between(x, lo, hi, alpha=0.25, color=colour)
-                    ax.set_xticks(x, [f"{v:g}" for v in lv], fontsize=7)
+                ax.set_xticks(np.arange(len(grid)), [f"{v:g}" for v in grid], fontsize=7)
                 if col in ("success", "collided", "largest_cluster_fraction"):
                     if col != "collided":
                         ax.axhline(0.9, color="k", lw=0.8, ls="--")
