@@ -22,7 +22,7 @@ from robotarium_agg.core.tight_law import (
     near_sensor,
     tight_law,
 )
-from robotarium_agg.sim.world import SwarmSim, spawn_annulus
+from robotarium_agg.sim.world import OpenPlaneWorld, SwarmSim, spawn_annulus
 
 G = TABLE_I_SIMULATION.replace(R_th=5.0)   # v_max 2, kappa 0.6, beta 0.6, k 8.6, lam 2.1
 P = TightParams(near_range=0.75, creep_speed=0.25, brake_rate=3.0)
@@ -269,7 +269,7 @@ def test_ring_hold_is_a_validated_bool():
 def test_ring_hold_rest_states_theory_vs_rollout():
     """Docstring, stability point 2: with the ring hold, an agent at rest inside R_th has a
     neighbour within d_b in its near cone.  Rollout: the ring scenario on the testbed gains
-    (TIGHT_GTERNAL holds), an Euler unicycle world at the testbed step, no drive-in."""
+    (TIGHT_GTERNAL holds), the open-plane unicycle world at the testbed step, no drive-in."""
     from robotarium_agg.core.gains import ROBOTARIUM_GTERNAL
     from robotarium_agg.core.sensing import sense
     from robotarium_agg.core.tight_law import TIGHT_GTERNAL
@@ -277,30 +277,11 @@ def test_ring_hold_rest_states_theory_vs_rollout():
     from robotarium_agg.robotarium.platform import TESTBED
     from robotarium_agg.robotarium.scenarios import make_scenario
 
-    class Euler:
-        time_step = TESTBED.time_step
-
-        def __init__(self, poses):
-            self.poses = np.array(poses, dtype=float)
-            self.v = np.zeros((2, self.poses.shape[1]))
-
-        def get_poses(self):
-            return self.poses.copy()
-
-        def set_velocities(self, ids, v=None):
-            self.v = np.array(v if v is not None else ids, dtype=float)
-
-        def step(self):
-            dt, p, (v, w) = TESTBED.time_step, self.poses, self.v
-            p[0] += dt * v * np.cos(p[2])
-            p[1] += dt * v * np.sin(p[2])
-            p[2] = np.arctan2(np.sin(p[2] + dt * w), np.cos(p[2] + dt * w))
-
     assert TIGHT_GTERNAL.ring_hold
     sc = make_scenario("ring", seed=105, gains=ROBOTARIUM_GTERNAL)
 
     def rollout(params, check_rest):
-        world = Euler(sc.initial_poses)
+        world = OpenPlaneWorld(sc.initial_poses, TESTBED.time_step)
         ctrl = TightController(sc.gains, sc.n, params, dt=TESTBED.time_step)
         ad = AggregationAdapter(world, sc.gains, sc.n, target=sc.target, obstacles=sc.obstacles,
                                 enter_ring=sc.enter_ring, controller=ctrl)
@@ -322,4 +303,4 @@ def test_ring_hold_rest_states_theory_vs_rollout():
     inside_hold, held = rollout(TIGHT_GTERNAL, True)
     assert held > 0                                    # the hold happened in this run
     inside_plain, _ = rollout(dataclasses.replace(TIGHT_GTERNAL, ring_hold=False), False)
-    assert inside_hold > inside_plain                  # 17 against 12 of 20 at 90 s (seed 105)
+    assert inside_hold > inside_plain                  # 19 against 13 of 20 at 90 s (seed 105)
