@@ -6,7 +6,7 @@ missed near-cone detection turns a BLOCKED agent (``v = 0``) into a CAUTION one,
 the creep speed ``v_c`` for a step (0.6 m/s x 0.05 s = 3 cm at paper scale) towards whatever
 blocked it; one invented near detection stops a homing agent (``v = 0``, and eq. (20) restarts
 from 0); one flipped in-ring bit lifts a home agent's speed cap for a step.  The filter keeps a
-few steps of each agent's own readings (issue 12 allows the law its own memory) and changes what
+few steps of each agent's own readings (the tight law may keep memory of its own) and changes what
 the law believes only as follows.  It reads nothing but the four sign measurements of the far
 cone and the in-cone bit and sgn delta of the near cone: no positions, distances or
 communication.
