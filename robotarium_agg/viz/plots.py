@@ -257,11 +257,22 @@ def stability_figure(log: LoadedLog | str | os.PathLike[str], *, snapshot_times:
     fr = mode_fractions(lg)
     ns = len(snapshot_times)
     ext = _extent(lg["poses"][[step_at(lg, ts) for ts in snapshot_times]], _target(lg))
+    # A fixed layout in inches (no constrained layout: it costs a second full text-measuring
+    # pass, about half a second of this figure's time at N = 800).  Top: the fractions, their
+    # legend in a right-hand margin; bottom: ns equal-aspect snapshots, the mode legend after
+    # the last one.
     w = 2.3 * max(ns, 3)
-    snap_h = (w / ns) * (ext[3] - ext[2]) / (ext[1] - ext[0]) + 0.45
-    fig = Figure(figsize=(w, 2.9 + snap_h), dpi=100, layout="constrained")
-    gs = fig.add_gridspec(2, ns, height_ratios=[2.9, snap_h])
-    ax = fig.add_subplot(gs[0, :])
+    left, right, legend_w, gap = 0.75, 0.12, 3.3, 0.45
+    snap_w = (w - left - right - 1.45 - (ns - 1) * gap) / ns
+    snap_h = snap_w * (ext[3] - ext[2]) / (ext[1] - ext[0])
+    top_h, bottom, mid, title = 2.4, 0.42, 0.85, 0.3
+    h = title + top_h + mid + snap_h + bottom
+    fig = Figure(figsize=(w, h), dpi=100)
+
+    def rect(x0: float, y0: float, dx: float, dy: float) -> list[float]:
+        return [x0 / w, y0 / h, dx / w, dy / h]
+
+    ax = fig.add_axes(rect(left, bottom + snap_h + mid, w - left - right - legend_w, top_h))
     ax.plot(fr["t"], 100 * fr["converged"], color="k", lw=1.8,
             label="converged: home (stopped in R_th) + engaged with v = 0")
     ax.plot(fr["t"], 100 * fr["engaged_or_home"], color="#d62728", lw=1.2, ls="--",
@@ -278,16 +289,16 @@ def stability_figure(log: LoadedLog | str | os.PathLike[str], *, snapshot_times:
     ax.set_ylabel("agents [%]")
     ax.set_ylim(0, 102)
     ax.set_xlim(float(fr["t"][0]), float(fr["t"][-1]))
-    # right of the axes, never over the curves (constrained layout makes room)
-    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
+    # right of the axes, never over the curves (the margin is legend_w wide)
+    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.set_title(f"(a) subsystem composition, N = {lg['mode'].shape[1]}", fontsize=10)
     letters = "bcdefghij"
     for i, ts in enumerate(snapshot_times):
-        a = fig.add_subplot(gs[1, i])
+        a = fig.add_axes(rect(left + i * (snap_w + gap), bottom, snap_w, snap_h))
         k = step_at(lg, ts)
         snapshot(a, lg, k, marker_size=marker_size, extent=ext, title=False)
         a.set_title(f"({letters[i]}) t = {float(lg['t'][k]):.0f} s", fontsize=9)
-    _mode_legend(fig.axes[-1], fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+    _mode_legend(fig.axes[-1], fontsize=6.5, loc="upper left", bbox_to_anchor=(1.04, 1.0),
                  markerscale=0.8, borderaxespad=0.0)
     return fig
 
