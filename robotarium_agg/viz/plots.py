@@ -269,8 +269,8 @@ def stability_figure(log: LoadedLog | str | os.PathLike[str], *, snapshot_times:
     h = title + top_h + mid + snap_h + bottom
     fig = Figure(figsize=(w, h), dpi=100)
 
-    def rect(x0: float, y0: float, dx: float, dy: float) -> list[float]:
-        return [x0 / w, y0 / h, dx / w, dy / h]
+    def rect(x0: float, y0: float, dx: float, dy: float) -> tuple[float, float, float, float]:
+        return (x0 / w, y0 / h, dx / w, dy / h)
 
     ax = fig.add_axes(rect(left, bottom + snap_h + mid, w - left - right - legend_w, top_h))
     ax.plot(fr["t"], 100 * fr["converged"], color="k", lw=1.8,

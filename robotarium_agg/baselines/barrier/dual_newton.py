@@ -253,8 +253,9 @@ class DenseBarrier:
                              RPS_WALL_GAIN_FACTOR * self.barrier_gain)
         P = np.zeros((len(pairs), 2 * n))
         k = np.arange(len(pairs))
-        P[k[:, None], 2 * pairs[:, :1] + [0, 1]] = -g
-        P[k[:, None], 2 * pairs[:, 1:] + [0, 1]] = g
+        xy = np.array([0, 1], dtype=np.intp)  # the x and y column of an agent
+        P[k[:, None], 2 * pairs[:, :1].astype(np.intp) + xy] = -g
+        P[k[:, None], 2 * pairs[:, 1:].astype(np.intp) + xy] = g
         d = np.concatenate([b, np.full(8 * n, self.c), np.stack([hi[0], hi[1], -lo[0], -lo[1]],
                                                                  axis=1).ravel()])
         return np.vstack([P, fixed]), d
