@@ -377,7 +377,9 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
     plt = optional_import("matplotlib.pyplot", extra="viz", needed_by="study figures")
     ok = _ok(rows)
     out: list[Path] = []
-    methods = sorted({r["method"] for r in ok})
+    # a method tagged "name@commit" is an earlier version kept in the CSV for the record; the
+    # figures draw the current methods only
+    methods = sorted({r["method"] for r in ok if "@" not in r["method"]})
     metrics = (("success", "success rate"), ("collided", "runs with a pair below d_phi"),
                ("largest_cluster_fraction", "largest-cluster fraction"),
                ("compactness_ratio", "compactness ratio"), ("t90_s", "t90 [s]"))
@@ -388,7 +390,7 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
         if not faults:
             continue
         for col, label in metrics:
-            cols = 4
+            cols = min(4, len(faults))
             nrow = math.ceil(len(faults) / cols)
             fig, axes = plt.subplots(nrow, cols, figsize=(4 * cols, 3 * nrow), squeeze=False)
             for ax, f in zip(axes.flat, faults):
@@ -411,10 +413,16 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                         q = np.array([np.percentile(_col(rs, col), (25, 50, 75))
                                       for rs in pts.values()])
                         lo, mid, hi = q[:, 0], q[:, 1], q[:, 2]
-                    x = np.array([grid.index(v) for v in lv])
+                    # on the panel's whole level grid, NaN where this method did not run, so
+                    # a line never bridges levels it has no runs at
+                    x = np.arange(len(grid))
+                    at = [grid.index(v) for v in lv]
+                    full = [np.full(len(grid), np.nan) for _ in range(3)]
+                    for f_arr, vals in zip(full, (lo, mid, hi)):
+                        f_arr[at] = vals
                     colour = f"C{methods.index(m) % 10}"  # one colour per method, every panel
-                    ax.plot(x, mid, marker="o", label=m, color=colour)
-                    ax.fill_between(x, lo, hi, alpha=0.25, color=colour)
+                    ax.plot(x, full[1], marker="o", label=m, color=colour)
+                    ax.fill_between(x, full[0], full[2], alpha=0.25, color=colour)
                 ax.set_xticks(np.arange(len(grid)), [f"{v:g}" for v in grid], fontsize=7)
                 if col in ("success", "collided", "largest_cluster_fraction"):
                     if col != "collided":
@@ -435,8 +443,10 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                          else "median, quartile band")
             fig.suptitle(f"{label} vs fault level, N = {n} ({band_note}; level axis not to scale)",
                          fontsize=11)
-            fig.legend(list(legend.values()), list(legend), loc="upper right", fontsize=9)
-            fig.tight_layout(rect=(0, 0, 0.9, 0.96))
+            # below the panels, one row: no empty right-hand margin
+            fig.legend(list(legend.values()), list(legend), loc="lower center", fontsize=9,
+                       ncol=max(1, len(legend)), frameon=False)
+            fig.tight_layout(rect=(0, 0.07 if nrow == 1 else 0.04, 1, 0.94))
             p = Path(out_dir) / f"robustness_{col}_n{n}.png"
             fig.savefig(p, dpi=90)
             plt.close(fig)
