@@ -13,6 +13,7 @@ from robotarium_agg.core.errors import GainError, ShapeError, ValueRangeError
 from robotarium_agg.core.gains import TABLE_I_SIMULATION
 from robotarium_agg.core.sensing import SignMeasurements
 from robotarium_agg.core.sign_filter import (
+    FILTER_CONFIRMED,
     FILTER_PAPER_SCALE,
     FilteredTightController,
     SignFilter,
@@ -162,6 +163,77 @@ def test_near_hold_and_a_short_block_resumes_the_speed_before_it():
     assert c.state.mode.tolist() == [FREE] and v[0] < 0.2 * G.v_max
 
 
+def test_hold_only_after_a_confirmed_near_detection():
+    # q = 2, b = 1: an isolated near reading blocks for its own step only; a detection seen
+    # twice in a row is held one step after it is missed
+    st = SignFilterState(SignFilter(near_hold_steps=1, near_hold_min_streak=2), 1)
+    far = meas([1], [False], [0])
+    seen = [True, False, False, True, True, False, False, True, False]
+    delta = [1, 0, 0, -1, -1, 0, 0, 1, 0]
+    got = []
+    for d, sd in zip(seen, delta):
+        _, n = st.apply(far, meas([1], [d], [sd]))
+        got.append((bool(n.in_fov[0]), int(n.sgn_delta[0])))
+    assert got == [(True, 1), (False, 0), (False, 0), (True, -1), (True, -1), (True, -1),
+                   (False, 0), (True, 1), (False, 0)]
+    # q = 1 is the plain hold (every detection held)
+    a = SignFilterState(SignFilter(near_hold_steps=1, near_hold_min_streak=1), 1)
+    b = SignFilterState(SignFilter(near_hold_steps=1), 1)
+    for d, sd in zip(seen, delta):
+        na, nb = a.apply(far, meas([1], [d], [sd]))[1], b.apply(far, meas([1], [d], [sd]))[1]
+        assert (na.in_fov.tolist(), na.sgn_delta.tolist()) == (nb.in_fov.tolist(),
+                                                                nb.sgn_delta.tolist())
+    # reset forgets the streak: a single reading after it is not held
+    st.apply(far, meas([1], [True], [1]))
+    st.apply(far, meas([1], [True], [1]))
+    st.reset()
+    st.apply(far, meas([1], [True], [1]))
+    _, n = st.apply(far, meas([1], [False], [0]))
+    assert not n.in_fov[0]
+
+
+def test_resume_into_caution_brakes_from_the_speed_before_the_block():
+    empty, hit = meas([1], [False], [0]), meas([1], [True], [1])
+    out = {}
+    for rc in (False, True):
+        c = FilteredTightController(G, 1, TIGHT_PAPER_SCALE,
+                                    SignFilter(resume_steps=3, resume_into_caution=rc))
+        c.step(empty, 0.0, empty)                 # FREE at v_max = 2 m/s
+        c.step(empty, 0.05, hit)                  # one near detection: BLOCKED, v = 0
+        v, _ = c.step(hit, 0.10, empty)           # near clear, far occupied: CAUTION
+        assert c.state.mode.tolist() == [CAUTION]
+        out[rc] = v[0]
+    assert out[False] == pytest.approx(0.6)       # the creep speed, as before
+    assert out[True] == pytest.approx(G.v_max)    # the ramp starts from 2 m/s ...
+    c = FilteredTightController(G, 1, TIGHT_PAPER_SCALE,
+                                SignFilter(resume_steps=3, resume_into_caution=True))
+    c.step(empty, 0.0, empty)
+    c.step(empty, 0.05, hit)
+    c.step(hit, 0.10, empty)
+    v, _ = c.step(hit, 0.30, empty)               # ... and brakes at lam from there
+    assert v[0] == pytest.approx(max(G.v_max - G.lam * 0.2, 0.6))
+    # the condition it needs: d_b - d_phi > 2 v_bar dt (0.25 m > 0.2 m at dt = 0.05 s)
+    check_filter(TIGHT_PAPER_SCALE, FILTER_CONFIRMED, G, 0.05)
+    with pytest.raises(GainError, match="resume_into_caution"):
+        check_filter(TIGHT_PAPER_SCALE, FILTER_CONFIRMED, G, 0.07)
+    with pytest.raises(GainError, match="resume_into_caution"):  # the fastest in the swarm
+        check_filter(TIGHT_PAPER_SCALE, FILTER_CONFIRMED,
+                     G.replace(v_bar=3.0, check_inequalities=False), 0.05)
+    with pytest.raises(ShapeError, match="resume_into_caution"):
+        SignFilter(resume_into_caution="yes")  # type: ignore[arg-type]
+    with pytest.raises(ValueRangeError, match="near_hold_min_streak"):
+        SignFilter(near_hold_min_streak=0)
+
+
+def test_confirmed_filter_without_fault_matches_the_plain_filter_closely():
+    # no fault: invented detections are rare, so both filters aggregate alike (seed 0, N = 20)
+    a = simulate(RobustnessRun("none", 0.0, "ours_confirmed", 20, 0, 150.0))
+    b = simulate(RobustnessRun("none", 0.0, "ours_filtered", 20, 0, 150.0))
+    assert a == simulate(RobustnessRun("none", 0.0, "ours_confirmed", 20, 0, 150.0))
+    assert a["success"] == b["success"] == 1 and a["collisions"] == 0
+    assert abs(a["t90_s"] - b["t90_s"]) <= 0.1 * b["t90_s"]
+
+
 def test_identity_filter_is_the_plain_tight_law():
     rng = np.random.default_rng(5)
     plain = TightController(G, 6, TIGHT_PAPER_SCALE)
@@ -224,6 +296,6 @@ def test_study_method_deterministic_and_close_to_ours_without_faults():
 def test_rps_fault_run_refuses_an_unknown_method():
     from robotarium_agg.core.errors import OptionError
     from robotarium_agg.robotarium.robustness import METHODS, RpsFaultRun, run_rps
-    assert METHODS == ("paper", "ours", "ours_filtered")
+    assert METHODS == ("paper", "ours", "ours_filtered", "ours_confirmed")
     with pytest.raises(OptionError, match="method"):
         run_rps(RpsFaultRun("none", 0.0, 0, method="magic"))

@@ -54,6 +54,23 @@ from the speed the agent had when the spell began, instead of from ``v = 0``.  I
 apply into CAUTION (something in the far cone: the creep speed ``v_c`` as before), so the
 braking conditions are untouched; a FREE agent's speed is at most ``v_bar`` either way.
 
+**Near cone: hold only confirmed detections** (``near_hold_min_streak`` = ``q``).  With
+``q >= 2`` the near hold applies only after a detection that was reported in at least ``q``
+consecutive readings; an isolated reading (a streak shorter than ``q``) blocks for that one
+step and is not held.  A real neighbour within ``d_b`` is seen step after step, so its missed
+readings are still held as before; an invented detection is independent from step to step, so
+it costs one stopped step instead of ``b + 1``.  Cost: a neighbour first seen and then missed
+at once is not held (the unfiltered law's behaviour for that reading).  ``q <= 1``: every
+detection is held.
+
+**Speed resume into CAUTION** (``resume_into_caution``).  The speed resume above also applies
+when the short BLOCKED spell ends in CAUTION (something still in the far cone, nothing in the
+near one): the CAUTION ramp brakes from the speed before the spell, as if the agent had gone
+from FREE to CAUTION directly, instead of starting at the creep speed ``v_c``.  The agent may
+then reach ``d_b`` faster than ``v_c``; it stops there within one step (BLOCKED is ``v = 0``),
+so the second condition becomes ``d_b - d_phi > 2 v_bar dt`` (two agents closing at up to
+``v_bar`` each), checked by :func:`check_filter` (at paper scale ``0.25 > 0.2`` m).
+
 The first reading after a reset initializes every belief (no far detection held; the near bit
 and the homing bits as read).  Assumption: the errors are not persistent; a neighbour missed
 more than ``h + 1`` (far) or ``c`` (near) steps in a row is missed by the law too.
@@ -79,6 +96,7 @@ from .tight_law import BLOCKED, TightController, TightParams
 from .validate import positive, positive_int
 
 __all__ = [
+    "FILTER_CONFIRMED",
     "FILTER_PAPER_SCALE",
     "FilteredTightController",
     "SignFilter",
@@ -109,6 +127,12 @@ class SignFilter:
     resume_steps : int
         ``r`` >= 0: a BLOCKED spell of at most ``r`` steps that ends in FREE resumes eq. (20)
         from the speed before the spell instead of from 0 (0 = never).
+    near_hold_min_streak : int
+        ``q`` >= 1: the near hold applies only after a detection reported in ``q`` consecutive
+        readings (1 = after every detection, the plain hold).
+    resume_into_caution : bool
+        The speed resume also applies to spells that end in CAUTION (the CAUTION ramp brakes
+        from the speed before the spell).
     """
 
     far_hold_steps: int = 0
@@ -116,12 +140,18 @@ class SignFilter:
     near_confirm_steps: int = 1
     homing_debounce_steps: int = 1
     resume_steps: int = 0
+    near_hold_min_streak: int = 1
+    resume_into_caution: bool = False
 
     def __post_init__(self) -> None:
         for name in ("far_hold_steps", "near_hold_steps", "resume_steps"):
             object.__setattr__(self, name, positive_int(getattr(self, name), name, minimum=0))
-        for name in ("near_confirm_steps", "homing_debounce_steps"):
+        for name in ("near_confirm_steps", "homing_debounce_steps", "near_hold_min_streak"):
             object.__setattr__(self, name, positive_int(getattr(self, name), name, minimum=1))
+        if not isinstance(self.resume_into_caution, (bool, np.bool_)):
+            raise ShapeError("resume_into_caution: expected a bool, got "
+                             f"{type(self.resume_into_caution).__name__}")
+        object.__setattr__(self, "resume_into_caution", bool(self.resume_into_caution))
 
     def seconds(self, dt: float) -> dict[str, float]:
         """The parameters in s at control step ``dt`` [s]: the far hold ``h dt`` and the
@@ -140,11 +170,28 @@ class SignFilter:
 FILTER_PAPER_SCALE = SignFilter(far_hold_steps=0, near_hold_steps=1, near_confirm_steps=1,
                                 homing_debounce_steps=3, resume_steps=3)
 
+#: ``FILTER_PAPER_SCALE`` plus the two rules against invented near detections (method
+#: ``ours_confirmed``): the near hold only after a detection seen in 2 consecutive readings,
+#: and the speed resume into CAUTION.  Chosen on the same trial seeds 101-103 (never reported
+#: as results): at 10 % flips of all bits it kept every trial run at N = 20 and 200 aggregated
+#: and apart, where ``FILTER_PAPER_SCALE`` left them spread (docs/robustness.md section 1).
+FILTER_CONFIRMED = SignFilter(far_hold_steps=0, near_hold_steps=1, near_confirm_steps=1,
+                              homing_debounce_steps=3, resume_steps=3, near_hold_min_streak=2,
+                              resume_into_caution=True)
+
 
 def check_filter(params: TightParams, sign_filter: SignFilter, gains: Gains, dt: float) -> None:
-    """Raise :class:`GainError` unless ``d_b - d_phi > 2 v_c c dt`` (module docstring)."""
+    """Raise :class:`GainError` unless ``d_b - d_phi > 2 v_c c dt``, and with
+    ``resume_into_caution`` also ``d_b - d_phi > 2 v_bar dt`` (module docstring)."""
     need = 2.0 * params.creep_speed * sign_filter.near_confirm_steps * positive(dt, "dt")
     have = params.near_range - gains.d_phi
+    if sign_filter.resume_into_caution:
+        v_bar = gains.v_max if gains.v_bar is None else gains.v_bar  # fastest in the swarm
+        need_rc = 2.0 * v_bar * dt
+        if not have > need_rc:
+            raise GainError(f"resume_into_caution: expected d_b - d_phi > 2 v_bar dt = "
+                            f"{need_rc:.3g} m, got {have:.3g} m", equation="tight",
+                            required=need_rc, given=have)
     if not have > need:
         raise GainError(f"near_confirm_steps: expected d_b - d_phi > 2 v_c c dt = {need:.3g} m, "
                         f"got {have:.3g} m (c = {sign_filter.near_confirm_steps})",
@@ -195,6 +242,8 @@ class SignFilterState:
         self.near_side = np.zeros(self.n, dtype=np.int8)
         self.near_age = np.full(self.n, params.near_hold_steps + 1, dtype=np.int64)
         self.near_hold_side = np.zeros(self.n, dtype=np.int8)
+        self.near_streak = np.zeros(self.n, dtype=np.int64)   # consecutive near detections now
+        self.near_last_streak = np.zeros(self.n, dtype=np.int64)  # length of the latest streak
         self.near = np.zeros(self.n, dtype=bool)
         self.theta = np.ones(self.n, dtype=np.int8)
         self.ring = np.zeros(self.n, dtype=bool)
@@ -208,6 +257,8 @@ class SignFilterState:
         self.far_side[idx] = 0
         self.near_age[idx] = self.params.near_hold_steps + 1
         self.near_hold_side[idx] = 0
+        self.near_streak[idx] = 0
+        self.near_last_streak[idx] = 0
         self.near_side[idx] = 0
         for c in self.count.values():
             c[idx] = 0
@@ -220,6 +271,13 @@ class SignFilterState:
         f = self.fresh
         n_fov, n_sd, self.near_age, self.near_hold_side = hold_update(
             near.in_fov, near.sgn_delta, self.near_age, self.near_hold_side, p.near_hold_steps)
+        if p.near_hold_min_streak > 1:
+            # hold only after a confirmed detection: a streak of >= q readings
+            seen = np.asarray(near.in_fov, dtype=bool)
+            self.near_streak = np.where(seen, self.near_streak + 1, 0)
+            self.near_last_streak = np.where(seen, self.near_streak, self.near_last_streak)
+            n_fov = seen | (n_fov & (self.near_last_streak >= p.near_hold_min_streak))
+            n_sd = np.where(n_fov, n_sd, 0).astype(np.int8)
         self.theta = np.where(f, meas.sgn_theta_dot, self.theta).astype(np.int8)
         self.ring = np.where(f, meas.inside_target, self.ring)
         self.near = np.where(f, n_fov, self.near)
@@ -277,7 +335,10 @@ class FilteredTightController(TightController):
         if r:
             # a short BLOCKED spell about to end in FREE: eq. (20) restarts from v_before_block
             # (the tight law takes v_switch = the last speed, s.v, at the switch)
-            resume = ((s.mode == BLOCKED) & (self.blocked_steps <= r) & ~fm.in_fov & ~fn.in_fov)
+            # (or in CAUTION, with resume_into_caution: the ramp brakes from that speed)
+            ends = ~fn.in_fov if self.sign_filter.params.resume_into_caution else (
+                ~fm.in_fov & ~fn.in_fov)
+            resume = (s.mode == BLOCKED) & (self.blocked_steps <= r) & ends
             s.v = np.where(resume, self.v_before_block, s.v)
         before, v_last = s.mode.copy(), s.v.copy()
         out = super().step(fm, t, fn)

@@ -15,7 +15,9 @@ distance, and (ToF runs) how often the ray bits agreed with the pose bits on the
 ``method`` picks the law: ``"paper"`` (eqs. 2, 6, 20), ``"ours"`` (the tight law,
 :mod:`robotarium_agg.core.tight_law` with ``TIGHT_GTERNAL``, as in its Robotarium submission)
 or ``"ours_filtered"`` (the same behind :mod:`robotarium_agg.core.sign_filter`'s
-``FILTER_PAPER_SCALE``, the same step counts at rps's 0.033 s step).  The tight law's near
+``FILTER_PAPER_SCALE``, the same step counts at rps's 0.033 s step) or ``"ours_confirmed"``
+(``FILTER_CONFIRMED``: its near hold only after a detection seen twice, and the speed resume
+into CAUTION; ``d_b - d_phi = 0.02 m > 2 v_bar dt = 0.0066 m`` on these gains).  The tight law's near
 sensor gets the measurement fault bound a second time (its own draws), as in the open-plane
 study; in the ToF mode its in-cone bit and sgn delta come from the same rays (range ``d_b``,
 half-angle pi/2: the same five rays).
@@ -48,7 +50,7 @@ from .scenarios import ring
 __all__ = ["RpsFaultRun", "arena_segments", "run_rps"]
 
 SENSING = ("pose", "tof")
-METHODS = ("paper", "ours", "ours_filtered")
+METHODS = ("paper", "ours", "ours_filtered", "ours_confirmed")
 
 
 @dataclass(frozen=True)
@@ -72,8 +74,9 @@ def _controller(method: str, gains: Gains | list[Gains], n: int, dt: float) -> A
     from ..core.tight_law import TIGHT_GTERNAL, TightController
     if method == "ours":
         return TightController(gains, n, TIGHT_GTERNAL, dt=dt)
-    from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
-    return FilteredTightController(gains, n, TIGHT_GTERNAL, FILTER_PAPER_SCALE, dt=dt)
+    from ..core.sign_filter import FILTER_CONFIRMED, FILTER_PAPER_SCALE, FilteredTightController
+    f = FILTER_CONFIRMED if method == "ours_confirmed" else FILTER_PAPER_SCALE
+    return FilteredTightController(gains, n, TIGHT_GTERNAL, f, dt=dt)
 
 
 def arena_segments(arena: tuple[float, float, float, float] = ARENA) -> np.ndarray:

@@ -14,7 +14,7 @@ FAULT_NAMES = ("flip_theta_dot", "flip_in_cone", "flip_sgn_delta", "flip_in_ring
                "cone_false_negative", "cone_false_positive", "pose_position", "pose_heading",
                "actuation", "speed_spread", "latency", "dead")
 EXECUTORS = ("serial", "process", "dask")
-METHOD_NAMES = ("paper", "ours", "ours_filtered")
+METHOD_NAMES = ("paper", "ours", "ours_filtered", "ours_confirmed")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

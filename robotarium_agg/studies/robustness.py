@@ -101,6 +101,12 @@ def _ours_filtered(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
     return FilteredTightController(g, n, TIGHT_PAPER_SCALE, FILTER_PAPER_SCALE, dt=dt)
 
 
+def _ours_confirmed(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
+    from ..core.sign_filter import FILTER_CONFIRMED, FilteredTightController
+    from ..core.tight_law import TIGHT_PAPER_SCALE
+    return FilteredTightController(g, n, TIGHT_PAPER_SCALE, FILTER_CONFIRMED, dt=dt)
+
+
 #: Methods: name -> controller factory ``(gains, n, dt) -> controller``.  ``paper``: the paper's
 #: law (eqs. 2, 6, 20).  ``ours``: the tight sign-only law of the compactness study
 #: (:mod:`robotarium_agg.core.tight_law`, ``TIGHT_PAPER_SCALE``); it also reads a near sensor
@@ -109,10 +115,14 @@ def _ours_filtered(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
 #: the sign-only measurement filter of :mod:`robotarium_agg.core.sign_filter`
 #: (``FILTER_PAPER_SCALE``: near cone bit held 1 step, homing bits debounced over 3 steps, a
 #: speed resume after short BLOCKED spells); the faults act on the raw bits, before the filter.
+#: ``ours_confirmed``: the same filter with its two rules against invented near detections
+#: (``FILTER_CONFIRMED``: the near hold only after a detection seen twice in a row, the speed
+#: resume also into CAUTION).
 METHODS: dict[str, Callable[[Gains | Sequence[Gains], int, float], Any]] = {
     "paper": lambda g, n, dt: SwarmController(g, n),
     "ours": _ours,
     "ours_filtered": _ours_filtered,
+    "ours_confirmed": _ours_confirmed,
 }
 
 
