@@ -13,7 +13,7 @@ folder         external                                    internal
 =============  ==========================================  ===================================
 core/          numpy, scipy                                core
 io/            numpy                                       core
-sim/           numpy, scipy                                core, io
+sim/           numpy, scipy; numba lazy                    core, io
 robotarium/    the testbed's libraries (testbed_libraries  core, io; its command-line
                ()); rps only in robotarium/rps_compat/      front ends cli_*.py: viz lazy
 testbed/       the testbed's libraries                     core, io, robotarium; viz lazy
@@ -50,8 +50,8 @@ from robotarium_agg.testbed.preflight import PY311_MODULES, PY311_NAMES
 PKG = Path(robotarium_agg.__file__).resolve().parent
 ROOT = PKG.parent
 
-#: Import names of the optional extras of pyproject.toml (rps, plot, baselines, dask).
-EXTRAS = frozenset({"rps", "matplotlib", "cvxpy", "osqp", "dask", "distributed"})
+#: Import names of the optional extras of pyproject.toml (rps, plot, baselines, dask, fast).
+EXTRAS = frozenset({"rps", "matplotlib", "cvxpy", "osqp", "dask", "distributed", "numba"})
 SCIENTIFIC = frozenset({"numpy", "scipy"})
 TESTBED_LIBS = _libraries.testbed_libraries(include_rps=False)
 
@@ -60,7 +60,7 @@ TESTBED_LIBS = _libraries.testbed_libraries(include_rps=False)
 BUDGETS: dict[str, tuple[frozenset[str], frozenset[str], frozenset[str], frozenset[str]]] = {
     "core": (SCIENTIFIC, frozenset(), frozenset({"core"}), frozenset()),
     "io": (frozenset({"numpy"}), frozenset(), frozenset({"core", "io"}), frozenset()),
-    "sim": (SCIENTIFIC, frozenset(), frozenset({"core", "io", "sim"}), frozenset()),
+    "sim": (SCIENTIFIC, frozenset({"numba"}), frozenset({"core", "io", "sim"}), frozenset()),
     "robotarium": (TESTBED_LIBS | {"rps"}, frozenset(),
                    frozenset({"core", "io", "robotarium"}), frozenset()),
     "testbed": (TESTBED_LIBS, frozenset(), frozenset({"core", "io", "robotarium", "testbed"}),
@@ -269,11 +269,12 @@ def test_the_extras_are_those_of_pyproject() -> None:
     tomllib = pytest.importorskip("tomllib")
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     extras = meta["project"]["optional-dependencies"]
-    assert {"rps", "plot", "baselines", "dask"} <= set(extras)
+    assert {"rps", "plot", "baselines", "dask", "fast"} <= set(extras)
     to_import = {"robotarium-python-simulator": {"rps"}, "matplotlib": {"matplotlib"},
-                 "cvxpy": {"cvxpy"}, "osqp": {"osqp"}, "dask": {"dask", "distributed"}}
+                 "cvxpy": {"cvxpy"}, "osqp": {"osqp"}, "dask": {"dask", "distributed"},
+                 "numba": {"numba"}}
     named = set()
-    for key in ("rps", "plot", "baselines", "dask"):
+    for key in ("rps", "plot", "baselines", "dask", "fast"):
         for req in extras[key]:
             dist = req.split("[")[0].split(">")[0].split("=")[0].split("<")[0].strip()
             named |= to_import[dist]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "AggError",
+    "BackendUnavailableError",
     "BarrierSolveError",
     "BarrierWarning",
     "ConfigError",
@@ -98,6 +99,11 @@ class ConfigError(OptionError, ValueError):
         super().__init__(message)
         self.file = file
         self.key = key
+
+
+class BackendUnavailableError(AggError, ImportError):
+    """An optional compute back end was asked for but its package is not installed (e.g.
+    ``SwarmSim(backend="numba")`` without numba: ``pip install 'robotarium-agg[fast]'``)."""
 
 
 class RpsNotFoundError(AggError, ImportError):

@@ -70,6 +70,10 @@ class NeighbourList:
         self.model_cache: tuple[Any, ...] | None = None
         #: the same for the target ring's squared bounds (``sensing._radius_bounds``)
         self.radius_cache: tuple[Any, ...] | None = None
+        #: the build's cell list, ``f(xy, r, sorted_space=True) -> (order, p, q) or None``:
+        #: :func:`cell_pairs`, or a compiled one with the same results
+        #: (``robotarium_agg.sim.numba_path.cell_pairs``)
+        self.cell_pairs: Any = cell_pairs
 
     def pairs(self, xy: FloatArray) -> tuple[IntArray, IntArray, float]:
         """The listed pairs for positions ``xy`` (2, N) in m, and a distance bound in m.
@@ -113,7 +117,7 @@ class NeighbourList:
             self._p = self._q = np.zeros(0, dtype=np.int64)
             return
         r = self.radius + self.skin
-        found = cell_pairs(xy, r, sorted_space=True)
+        found = self.cell_pairs(xy, r, sorted_space=True)
         if found is None:
             i, j = tree_pairs(xy, r)
             found = (np.arange(n, dtype=np.int64), i, j)

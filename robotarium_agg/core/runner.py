@@ -425,6 +425,10 @@ class SignOnlyPolicy:
             self._fused_sensor = FusedSensor(self.prepared, self.obstacles)
         if self.fast and type(self.controller) is SwarmController and self.n:
             self._fused_law = FusedLaw(self.controller)
+        #: a replacement of the neighbour-list sensing without obstacles (``sense(poses,
+        #: min_pair) -> (detail, min_pair)``, the same records), e.g. the simulator's
+        #: compiled one (``robotarium_agg.sim.numba_path.ListedSensor``)
+        self.listed_sensor: Any = None
 
     def decide(self, poses: FloatArray, t: float) -> SignOnlyDecision:
         """Sense, (remove), decide, (pipeline) at time ``t`` [s]; ``poses`` (3, N) float64."""
@@ -438,6 +442,8 @@ class SignOnlyPolicy:
                                             min_pair=self.track_min_pair)
         elif self._fused_sensor is not None:
             detail, min_pair = self._fused_sensor.sense(seen, min_pair=self.track_min_pair)
+        elif self.listed_sensor is not None:
+            detail, min_pair = self.listed_sensor.sense(seen, self.track_min_pair)
         else:
             detail, min_pair = sense_prepared(seen, self.prepared, self.obstacles,
                                               method=self.sensing_method,

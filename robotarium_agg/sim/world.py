@@ -33,7 +33,7 @@ from ..core.sensing import SensingDetail, SensorModel
 from ..core.validate import as_poses, positive, positive_int
 from ..io.runlog import RunLog
 
-__all__ = ["OpenPlaneWorld", "StepRecord", "SwarmSim", "integrate_unicycle", "spawn_annulus"]
+__all__ = ["BACKENDS", "OpenPlaneWorld", "StepRecord", "SwarmSim", "integrate_unicycle", "spawn_annulus"]
 
 FloatArray = NDArray[np.float64]
 
@@ -41,6 +41,9 @@ FloatArray = NDArray[np.float64]
 #: the pairs within ``(1 + skin) d_c`` and is rebuilt once an agent moved half the skin (every
 #: ~7 steps at v_max = 2 m/s, dt = 0.05 s, d_c = 2.5 m).
 NEIGHBOUR_SKIN = 0.6
+
+#: The simulator's compute back ends (``SwarmSim(backend=...)``).
+BACKENDS = ("numpy", "numba")
 
 
 def integrate_unicycle(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float) -> FloatArray:
@@ -203,6 +206,10 @@ class OpenPlaneWorld:
         self.poses = as_poses(poses).copy()
         self.time_step = positive(time_step, "time_step")
         self._cmd: FloatArray | None = None
+        #: the arc step ``f(poses, v, u, dt) -> poses``: :func:`integrate_unicycle`, or the
+        #: compiled one of the numba back end (:func:`robotarium_agg.sim.numba_path.integrate`)
+        self.integrate: Callable[[FloatArray, FloatArray, FloatArray, float], FloatArray] = \
+            integrate_unicycle
 
     def get_poses(self) -> FloatArray:
         return self.poses
@@ -215,7 +222,7 @@ class OpenPlaneWorld:
         if cmd is None:
             raise ValueRangeError("OpenPlaneWorld.step: expected set_velocities() first, got no "
                                   "command")
-        self.poses = integrate_unicycle(self.poses, cmd[0], cmd[1], self.time_step)
+        self.poses = self.integrate(self.poses, cmd[0], cmd[1], self.time_step)
 
 
 @dataclass
@@ -277,6 +284,15 @@ class SwarmSim(RunnerDriven):
         True, bit-identical); False keeps the reference sensing functions and
         :meth:`~robotarium_agg.core.controller.SwarmController.step` (``bench/bench_sim.py``'s
         reference, with ``neighbour_skin=None``).
+    backend : {"numpy", "numba"}
+        ``"numpy"`` (the default): numpy and scipy only.  ``"numba"``: the neighbour list's
+        build, the listed sensing without obstacles, the fused law and the arc integration
+        run as compiled loops (:mod:`robotarium_agg.sim.numba_path`; needs ``pip install
+        'robotarium-agg[fast]'``, else :class:`~robotarium_agg.core.errors.BackendUnavailableError`).
+        The same records as ``"numpy"`` (bit for bit where the C library's ``sin``, ``cos``
+        and ``exp`` are numpy's, as on this project's machines; else one step's poses within
+        4 ulp, see that module).  Where a piece does not apply (obstacles, removed agents,
+        another controller, ``fast=False``) that piece runs the numpy path.
     """
 
     def __init__(self, gains: Gains | Sequence[Gains], poses: FloatArray, dt: float = 0.05,
@@ -288,7 +304,9 @@ class SwarmSim(RunnerDriven):
                  *, pose_transform: Callable[[FloatArray, float], FloatArray] | None = None,
                  command_transform: Callable[[FloatArray, float], FloatArray] | None = None,
                  measurement_transform: Callable[[Any, float], Any] | None = None,
-                 fast: bool = True) -> None:
+                 fast: bool = True, backend: str = "numpy") -> None:
+        if backend not in BACKENDS:
+            raise OptionError(f"backend: expected one of {BACKENDS}, got {backend!r}")
         self.world = OpenPlaneWorld(poses, positive(dt, "dt"))
         self.n = self.world.poses.shape[1]
         self.dt = self.world.time_step
@@ -309,6 +327,13 @@ class SwarmSim(RunnerDriven):
         self.speed_recovery = speed_recovery
         self.controller: Any = self.policy.controller
         self.model: SensorModel = self.policy.model
+        self.backend = backend
+        #: which pieces the numba back end replaced (empty for numpy)
+        self.compiled: dict[str, bool] = {}
+        if backend == "numba":
+            from . import numba_path  # lazily: numba is an optional extra
+
+            self.compiled = numba_path.install(self.policy, self.world)
         fields_of = (self.record_fields_with_removal if self.remove_at_target is not None
                      else self._runner_fields)
         self.runner = Runner(self.world, self.policy, n=self.n, pose_transform=pose_transform,
