@@ -333,6 +333,35 @@ def test_compiled_runs_where_a_piece_does_not_apply(nb, libm):
             np.testing.assert_array_equal(b.removed, a.removed)
 
 
+def test_heading_cache_is_accurate_and_dropped_where_poses_change(nb, libm):
+    """The integrator's angle-addition cos/sin of the new headings are within 1e-15 of
+    numpy's; agents moved between steps (a respawn, an in-place edit of sim.poses) get cos
+    and sin computed again, and the records stay the numpy path's."""
+    poses = _states()["packed"]
+    a = SwarmSim(G, poses, sensing_method="kdtree")
+    b = SwarmSim(G, poses, sensing_method="kdtree", backend="numba")
+    rng = np.random.default_rng(23)
+    headings = b.policy.listed_sensor.headings
+    for k in range(60):
+        if k % 10 == 5:
+            idx = rng.choice(b.n, 50, replace=False)
+            new = spawn_annulus(50, 40.0, 60.0, rng, min_spacing=1.0)
+            a.respawn(idx, new)
+            b.respawn(idx, new)
+        if k % 10 == 7:
+            for sim in (a, b):
+                sim.poses[2, :30] = sim.poses[2, :30] + 0.25   # in place: the cache must notice
+        ra, rb = a.step(), b.step()
+        if libm:
+            _records_equal(rb, ra, f"step {k}")
+        else:
+            _details_equal(rb.detail, ra.detail, f"step {k}")
+            b.poses = a.poses
+        np.testing.assert_array_equal(headings.alpha, b.poses[2])
+        np.testing.assert_allclose(headings.cs, [np.cos(b.poses[2]), np.sin(b.poses[2])],
+                                   rtol=0, atol=2e-15)
+
+
 def test_warm_up_reports_seconds(nb):
     assert nb.warm_up() >= 0.0
     assert isinstance(nb.libm_agrees(), bool)

@@ -11,19 +11,24 @@ passes of the default step where they apply (the neighbour list, no obstacles, t
   same ``(order, p, q)`` arrays, element for element.
 * :class:`ListedSensor` -- :func:`robotarium_agg.core.sensing._sense_listed_signs`: one loop over
   the listed pairs keeps each agent's closest in-cone neighbour (ties to the lowest agent
-  index, the reference's rule) with no pair temporaries; the cone test and the three signs go
-  through the same cross and dot products with the same bands.  A candidate within the cone's
-  band (where the reference's exact bearing decides) sends the whole step to the numpy path; an
+  index, the reference's rule) with no pair temporaries, the per-agent data in 32-byte rows
+  in the list's cell order (near-contiguous memory; one random read per agent to gather
+  them, one to read the results back); the cone test and the three signs go through the
+  same cross and dot products with the same bands.  A candidate within the cone's band
+  (where the reference's exact bearing decides) sends the whole step to the numpy path; an
   agent within a sign's band is decided by the reference's own numpy formula, as there.  So
   every decision is the reference's whatever ``cos`` and ``sin`` return, as long as they are
-  accurate (the bands are 1e-9, the functions' errors ~1e-16).  The record's
-  ``bearing``, ``theta`` and ``R`` stay lazy and are computed by numpy when read.
+  accurate (the bands are 1e-9, the functions' errors ~1e-16).  The record's ``bearing``,
+  ``theta`` and ``R`` stay lazy and are computed by numpy when read.
 * :class:`Law` -- :class:`robotarium_agg.core.fastpath.FusedLaw` (eqs. 2, 6, 20) per agent:
   each agent's command by the operations of its own mode only (the ``exp`` of eq. 20 for
   FREE agents only), the same operations on the same operands as the numpy law.
-* :func:`integrate` -- :func:`robotarium_agg.sim.world.integrate_unicycle` per agent, the same
+* :class:`_Headings` -- :func:`robotarium_agg.sim.world.integrate_unicycle` per agent, the same
   operations; ``sin(u dt / 2)`` is taken from a small table of the turn rates already seen in
-  the step (the sign law's turn rates take a handful of values), the same value.
+  the step (the sign law's turn rates take a handful of values), the same value.  It also
+  keeps the new headings' ``cos`` and ``sin`` by angle addition (a few ulp from ``cos`` and
+  ``sin``), which the next step's sensing uses for every agent whose heading has not changed
+  since, instead of computing them: only banded tests read them, so the records do not change.
 
 **Identity.**  The sensing and the law give the numpy path's records bit for bit by
 construction (the law calls ``exp`` of the same argument).  The poses go through ``sin``,
@@ -182,36 +187,50 @@ def _k_cell_pairs(x: FloatArray, y: FloatArray, x0: float, y0: float, inv_r: flo
 def _k_sense(x: FloatArray, y: FloatArray, alpha: FloatArray, order: IntArray, inv: IntArray,
              p: IntArray, q: IntArray, d_c: FloatArray, uniform: bool, d_c_max: float,
              lo: FloatArray, hi: FloatArray, uniform_cone: bool, tx: float, ty: float,
-             lo2: FloatArray, hi2: FloatArray, band: float, floor: float, ag: FloatArray,
-             rec: FloatArray, res: FloatArray, out_i: IntArray, out_f: FloatArray,
-             out_b: NDArray[np.int8]) -> tuple[int, int, float, int, int, int]:  # pragma: no cover
+             lo2: FloatArray, hi2: FloatArray, band: float, floor: float,
+             alpha_pred: FloatArray, cs_pred: FloatArray, ag: FloatArray, rec: FloatArray,
+             res: FloatArray, nearest: IntArray, dist: FloatArray, sgn_td: NDArray[np.int8],
+             in_fov: NDArray[np.int8], sgn_d: NDArray[np.int8], inside: NDArray[np.int8],
+             rel: FloatArray, buf_i: IntArray, buf_f: FloatArray
+             ) -> tuple[int, int, float, int, int, int]:  # pragma: no cover
     """Returns ``(status, chosen, min listed pair, unsure_d, unsure_t, unsure_r)``; status 1:
     a cone candidate within the band (the caller senses this step with numpy).
 
-    Memory layout (so that the cost stays linear in N once the arrays outgrow the caches):
-    a first pass in agent order fills ``ag`` (N, 4) = ``[x, y, cos alpha, sin alpha]`` and
-    the per-agent target signs; the agents are gathered into ``rec`` (N, 4), the same rows in
-    the list's cell order (positions), one random read per agent; the pair loop reads ``rec``
-    and keeps each position's closest in-cone neighbour in ``res`` (N, 4) = ``[distance,
-    agent index, offset x, offset y]`` (neighbouring positions: near-contiguous memory); the
-    results are read back in agent order through ``inv`` (agent -> position), one random read
-    per agent, all writes sequential.
+    Memory layout (so that the cost stays close to linear in N once the arrays outgrow the
+    caches): a first pass in agent order fills ``ag`` (N, 4) = ``[x, y, cos alpha, sin
+    alpha]`` and the per-agent target signs; the agents are gathered into ``rec`` (N, 4), the
+    same rows in the list's cell order (positions), one random read per agent; the pair loop
+    reads ``rec`` and keeps each position's closest in-cone neighbour in ``res`` (N, 4) =
+    ``[distance, agent index, offset x, offset y]`` (neighbouring positions: near-contiguous
+    memory); the results are read back in agent order through ``inv`` (agent -> position),
+    one random read per agent, all writes sequential.
 
-    out_i (5, N): [nearest; chosen agents s (first ``chosen``, ascending); the entries of s
-    within the band of sgn(delta), the agents within the bands of sgn(theta_dot) and of the
-    ring (first unsure_d, unsure_t, unsure_r)]; out_f (7, N): [distance (NaN if none); ex;
-    ey; ed; alpha_s (first ``chosen``); rel x; rel y]; out_b (4, N) int8: [sgn_theta_dot;
-    in_fov; sgn_delta; inside].  ``lo``, ``hi``: the cone's bounds per agent
-    (``uniform_cone``: one value, ``lo[0]``, ``hi[0]``); ``d_c`` likewise with ``uniform``.
+    ``cos alpha`` and ``sin alpha`` come from ``cs_pred`` (2, N) for an agent whose heading
+    is ``alpha_pred``'s bit for bit (the integrator's angle-addition values, see
+    :class:`_Headings`), else from ``cos`` and ``sin``: either is accurate to a few ulp, far
+    inside the bands every decision keeps (1e-9).
+
+    The record's arrays are written in place: ``nearest`` (-1 if none), ``dist`` (NaN if
+    none), ``sgn_td``, ``in_fov``, ``sgn_d``, ``inside`` (int8), ``rel`` (2, N).  buf_i
+    (4, N): [chosen agents s (first ``chosen``, ascending); the entries of s within the band
+    of sgn(delta), the agents within the bands of sgn(theta_dot) and of the ring (first
+    unsure_d, unsure_t, unsure_r)]; buf_f (4, N): [ex; ey; ed; alpha_s] of the chosen.
+    ``lo``, ``hi``: the cone's bounds per agent (``uniform_cone``: one value, ``lo[0]``,
+    ``hi[0]``); ``d_c`` likewise with ``uniform``.
     """
     n = x.shape[0]
     nf = np.float64(n)
     nt = 0
     nr = 0
+    pred = alpha_pred.shape[0] == n
     for i in range(n):
         al = alpha[i]
-        c0 = math.cos(al)
-        s0 = math.sin(al)
+        if pred and al == alpha_pred[i]:
+            c0 = cs_pred[0, i]
+            s0 = cs_pred[1, i]
+        else:
+            c0 = math.cos(al)
+            s0 = math.sin(al)
         xi = x[i]
         yi = y[i]
         ag[i, 0] = xi
@@ -220,17 +239,17 @@ def _k_sense(x: FloatArray, y: FloatArray, alpha: FloatArray, order: IntArray, i
         ag[i, 3] = s0
         rx = xi - tx
         ry = yi - ty
-        out_f[5, i] = rx
-        out_f[6, i] = ry
+        rel[0, i] = rx
+        rel[1, i] = ry
         ct = rx * s0 - ry * c0                          # |r| sin(alpha - theta)
-        out_b[0, i] = 1 if ct >= 0 else -1
+        sgn_td[i] = 1 if ct >= 0 else -1
         if abs(ct) <= band * (abs(rx) + abs(ry)) + floor:
-            out_i[3, nt] = i
+            buf_i[2, nt] = i
             nt += 1
         r2 = rx * rx + ry * ry
-        out_b[3, i] = 1 if r2 <= lo2[i] else 0
+        inside[i] = 1 if r2 <= lo2[i] else 0
         if r2 > lo2[i] and r2 <= hi2[i]:
-            out_i[4, nr] = i
+            buf_i[3, nr] = i
             nr += 1
     for a in range(n):
         i = order[a]
@@ -308,25 +327,25 @@ def _k_sense(x: FloatArray, y: FloatArray, alpha: FloatArray, order: IntArray, i
         if ed < np.inf:
             ex = res[a, 2]
             ey = res[a, 3]
-            out_i[0, i] = np.int64(res[a, 1])
-            out_i[1, m] = i
-            out_f[1, m] = ex
-            out_f[2, m] = ey
-            out_f[3, m] = ed
-            out_f[4, m] = alpha[i]
-            out_f[0, i] = ed
-            out_b[1, i] = 1
+            nearest[i] = np.int64(res[a, 1])
+            buf_i[0, m] = i
+            buf_f[0, m] = ex
+            buf_f[1, m] = ey
+            buf_f[2, m] = ed
+            buf_f[3, m] = alpha[i]
+            dist[i] = ed
+            in_fov[i] = 1
             cr = ag[i, 2] * ey - ag[i, 3] * ex          # d sin(delta)
-            out_b[2, i] = 1 if cr > 0 else -1
+            sgn_d[i] = 1 if cr > 0 else -1
             if abs(cr) <= band * ed + floor:
-                out_i[2, nd] = m
+                buf_i[1, nd] = m
                 nd += 1
             m += 1
         else:
-            out_i[0, i] = -1
-            out_f[0, i] = np.nan
-            out_b[1, i] = 0
-            out_b[2, i] = 0
+            nearest[i] = -1
+            dist[i] = np.nan
+            in_fov[i] = 0
+            sgn_d[i] = 0
     return 0, m, mp, nd, nt, nr
 
 
@@ -365,12 +384,18 @@ def _k_law(in_fov: NDArray[np.int8], inside: NDArray[np.int8], sgn_td: NDArray[n
 
 
 def _k_integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float,
-                 out: FloatArray) -> None:  # pragma: no cover
+                 out: FloatArray, alpha_next: FloatArray, cs_next: FloatArray
+                 ) -> None:  # pragma: no cover
+    """The arcs into ``out``; also the new headings into ``alpha_next`` and their cos and
+    sin by angle addition into ``cs_next`` (2, N) (accurate to a few ulp, not bit for bit:
+    only the sensing's banded tests read them, see :class:`_Headings`)."""
     n = poses.shape[1]
     two_pi = 2 * np.pi
-    # sin(half) of the turn rates met so far in this step (the same value as computing it)
+    # sin(half), cos(half) of the turn rates met so far in this step (the same values as
+    # computing them: sin and cos are functions)
     tab_u = np.empty(8)
     tab_s = np.empty(8)
+    tab_c = np.empty(8)
     nt = 0
     for i in range(n):
         a = poses[2, i]
@@ -380,26 +405,34 @@ def _k_integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float,
         half = 0.5 * da
         if abs(da) < 1e-9:
             chord = vi * dt
+            sh = half                      # |half| < 5e-10: sin(half), cos(half) to 1e-28
+            ch = 1.0
         else:
             sh = 0.0
+            ch = 1.0
             found = False
             for j in range(nt):
                 if tab_u[j] == ui:
                     sh = tab_s[j]
+                    ch = tab_c[j]
                     found = True
                     break
             if not found:
                 sh = math.sin(half)
+                ch = math.cos(half)
                 if nt < 8:
                     tab_u[nt] = ui
                     tab_s[nt] = sh
+                    tab_c[nt] = ch
                     nt += 1
             chord = vi * sh
             chord = chord / ui
             chord = chord * 2.0
         mid = a + half
-        out[0, i] = poses[0, i] + chord * math.cos(mid)
-        out[1, i] = poses[1, i] + chord * math.sin(mid)
+        cm = math.cos(mid)
+        sm = math.sin(mid)
+        out[0, i] = poses[0, i] + chord * cm
+        out[1, i] = poses[1, i] + chord * sm
         oa = a + da
         oa = oa + np.pi
         if oa <= 0.0 or oa >= two_pi:
@@ -410,6 +443,10 @@ def _k_integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float,
         if oa == -np.pi:
             oa = np.pi
         out[2, i] = oa
+        alpha_next[i] = oa
+        # the new heading is mid + half up to rounding (and a multiple of 2 pi)
+        cs_next[0, i] = cm * ch - sm * sh
+        cs_next[1, i] = sm * ch + cm * sh
 
 
 def _k_probe(x: FloatArray, out: FloatArray) -> None:  # pragma: no cover
@@ -514,7 +551,8 @@ class ListedSensor:
     headings beyond its bound.
     """
 
-    def __init__(self, prep: PreparedSensor, neighbours: NeighbourList) -> None:
+    def __init__(self, prep: PreparedSensor, neighbours: NeighbourList,
+                 headings: _Headings | None = None) -> None:
         self.prep = prep
         self.neighbours = neighbours
         n = prep.n
@@ -540,9 +578,12 @@ class ListedSensor:
         self._ag = np.empty((n, 4))
         self._rec = np.empty((n, 4))
         self._res = np.empty((n, 4))
-        self._out_i = np.empty((5, n), dtype=np.int64)
-        self._out_f = np.empty((7, n))
-        self._out_b = np.empty((4, n), dtype=np.int8)
+        self._buf_i = np.empty((4, n), dtype=np.int64)
+        self._buf_f = np.empty((4, n))
+        self._none = np.zeros(0)
+        self._none2 = np.zeros((2, 0))
+        #: the integrator's headings and their cos and sin (:class:`_Headings`), if shared
+        self.headings: _Headings | None = headings
 
     def sense(self, poses: FloatArray, min_pair: bool) -> tuple[SensingDetail, float]:
         n = self.n
@@ -558,13 +599,24 @@ class ListedSensor:
         if order is not self._order:
             self._order = order
             self._inv[order] = np.arange(n, dtype=np.int64)
-        # work buffers kept across steps (fresh ones of this size can cost page faults each
-        # step); the record gets copies
-        out_i, out_f, out_b = self._out_i, self._out_f, self._out_b
+        # the record's arrays are written by the kernel (new each step); the work buffers
+        # are kept across steps (fresh ones of this size can cost page faults every step)
+        nearest = np.empty(n, dtype=np.int64)
+        dist = np.empty(n)
+        sgn_td = np.empty(n, dtype=np.int8)
+        in_fov = np.empty(n, dtype=bool)
+        sgn_d = np.empty(n, dtype=np.int8)
+        inside = np.empty(n, dtype=bool)
+        rel = np.empty((2, n))
+        h = self.headings
+        a_pred, cs_pred = (h.alpha, h.cs) if h is not None else (self._none, self._none2)
+        buf_i, buf_f = self._buf_i, self._buf_f
         status, m, mp, nd, nt, nr = self._k.sense(
             x, y, a, order, self._inv, p, q, self._d_c, self._uniform, self._d_c_max,
             self._lo, self._hi, self._uniform_cone, self._tx, self._ty, self._lo2, self._hi2,
-            _sensing._CROSS_BAND, _CROSS_FLOOR, self._ag, self._rec, self._res, out_i, out_f, out_b)
+            _sensing._CROSS_BAND, _CROSS_FLOOR, a_pred, cs_pred, self._ag, self._rec,
+            self._res, nearest, dist, sgn_td, in_fov.view(np.int8), sgn_d, inside.view(np.int8),
+            rel, buf_i, buf_f)
         if status:
             self.fallbacks += 1
             return _sense_listed_signs(xy, alpha, prep, nb, min_pair)
@@ -578,32 +630,27 @@ class ListedSensor:
                                    compact_nodes=False).query(pts, k=2)[0][:, 1].min())
         else:
             mp = math.nan
-        s = out_i[1, :m].copy()
-        ex, ey, ed, alpha_s = (out_f[1, :m].copy(), out_f[2, :m].copy(), out_f[3, :m].copy(),
-                               out_f[4, :m].copy())
-        rel = out_f[5:7].copy()
-        sgn_td = out_b[0].copy()
-        in_fov = out_b[1].astype(bool)
-        sgn_d = out_b[2].copy()
-        inside = out_b[3].astype(bool)
+        s = buf_i[0, :m].copy()
+        ex, ey, ed, alpha_s = (buf_f[0, :m].copy(), buf_f[1, :m].copy(), buf_f[2, :m].copy(),
+                               buf_f[3, :m].copy())
         if nd:
             # chosen agents within the band of sin(delta) = 0: the reference's bearing
-            ud = out_i[2, :nd]                      # entries of s
+            ud = buf_i[1, :nd]                      # entries of s
             pos = _chosen_bearing(ex[ud], ey[ud], ed[ud], alpha_s[ud]) >= 0
             sgn_d[s[ud]] = np.where(pos, 1, -1)
         if nt:
-            ut = out_i[3, :nt]
+            ut = buf_i[2, :nt]
             rx, ry = rel[0], rel[1]
             pos_t = np.sin(alpha[ut] - np.arctan2(ry[ut], rx[ut])) >= 0
             sgn_td[ut] = np.where(pos_t, 1, -1)
         if nr:
-            ur = out_i[4, :nr]
+            ur = buf_i[3, :nr]
             inside[ur] = np.hypot(rel[0, ur], rel[1, ur]) <= prep.R_th[ur]
         meas = SignMeasurements._trusted(sgn_td, in_fov, sgn_d, inside)
         detail = object.__new__(_LazyDetail)
-        detail.__dict__.update(measurements=meas, nearest=out_i[0].copy(),
+        detail.__dict__.update(measurements=meas, nearest=nearest,
                                nearest_obstacle=np.full(n, -1, dtype=np.int64),
-                               distance=out_f[0].copy(),
+                               distance=dist,
                                obstacle_distance=np.full(n, np.inf),
                                _operands=(n, s, ex, ey, ed, alpha_s, rel))
         return detail, mp
@@ -646,14 +693,45 @@ class Law:
         return cmd
 
 
+class _Headings:
+    """The arc step compiled (:func:`integrate`), keeping the headings it produced and their
+    cos and sin (by angle addition from the arc's ``cos(mid)``, ``sin(mid)`` and the turn's
+    ``cos(u dt / 2)``, ``sin(u dt / 2)``: a few ulp from ``cos``/``sin`` of the new heading).
+
+    The next step's :class:`ListedSensor` takes them for every agent whose heading is still
+    that value bit for bit (anything that moved an agent in between, a respawn or a pose
+    transform, makes it compute ``cos`` and ``sin`` again).  Only the sensing's banded
+    tests read them (the cone through ``cos(delta) d``, the two cross products), whose bands
+    of 1e-9 are some 10^6 times the difference, so the decisions, and the records, are the
+    same as with numpy's ``cos`` and ``sin``: two transcendental functions per agent and step
+    saved.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.alpha = np.zeros(0)
+        self.cs = np.zeros((2, 0))
+        self._alpha = np.empty(n)
+        self._cs = np.empty((2, n))
+        self._k = _kernels()
+
+    def integrate(self, poses: FloatArray, v: FloatArray, u: FloatArray,
+                  dt: float) -> FloatArray:
+        p = np.ascontiguousarray(poses, dtype=np.float64)
+        out = np.empty_like(p)
+        n = p.shape[1]
+        if self._alpha.shape[0] != n:
+            self._alpha, self._cs = np.empty(n), np.empty((2, n))
+        self._k.integrate(p, np.ascontiguousarray(v, dtype=np.float64),
+                          np.ascontiguousarray(u, dtype=np.float64), float(dt), out,
+                          self._alpha, self._cs)
+        self.alpha, self.cs = self._alpha, self._cs
+        return out
+
+
 def integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float) -> FloatArray:
     """:func:`robotarium_agg.sim.world.integrate_unicycle` compiled (the same arcs, the same
     operations; module docstring)."""
-    p = np.ascontiguousarray(poses, dtype=np.float64)
-    out = np.empty_like(p)
-    _kernels().integrate(p, np.ascontiguousarray(v, dtype=np.float64),
-                         np.ascontiguousarray(u, dtype=np.float64), float(dt), out)
-    return out
+    return _Headings(np.shape(poses)[1]).integrate(poses, v, u, dt)
 
 
 def install(policy: Any, world: Any) -> dict[str, bool]:
@@ -667,12 +745,13 @@ def install(policy: Any, world: Any) -> dict[str, bool]:
         done["neighbours"] = True
     listed = (policy.sensing_method == "kdtree"
               or (policy.sensing_method == "auto" and policy.n > 150))
+    headings = _Headings(policy.n)
     if nb is not None and listed and policy.obstacles is None and policy.fast:
-        policy.listed_sensor = ListedSensor(policy.prepared, nb)
+        policy.listed_sensor = ListedSensor(policy.prepared, nb, headings)
         done["sensing"] = True
     if policy._fused_law is not None:
         policy._fused_law = Law(policy.controller)
         done["law"] = True
-    world.integrate = integrate
+    world.integrate = headings.integrate
     done["world"] = True
     return done
