@@ -201,8 +201,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{'cpu ratio':>9} {'spread now':>14} {'now+read':>9}" + nb_cols +
               f" {'steps':>6} {'builds':>6} {'identical':>9}"
               + (f" {'pairs steps/s':>14}" if args.pairs else ""))
-    print(header)
-    print("-" * len(header))
+    if not args.scaling_only:
+        print(header)
+        print("-" * len(header))
     all_ok = True
     for n in [] if args.scaling_only else args.sizes:
         for name, make in (("spawn", spawn_state), ("packed", packed_state)):
@@ -230,13 +231,14 @@ def main(argv: list[str] | None = None) -> int:
             if args.pairs and n <= 2000:
                 line += f" {1 / time_pairs(poses, 4 if n > 800 else 10):>14.2f}"
             print(line, flush=True)
-    print("\nref = a k-d tree per step and SwarmController.step (neighbour_skin=None, fast=False); "
-          "now = the defaults (backend='numpy': neighbour list, lazy record fields, fused law); "
-          "numba = backend='numba'; steps/s from the median chunk (wall); ratio = ref/method "
-          "seconds per step, same run, wall; cpu ratio = the same from process CPU time; spread "
-          "= the method's interquartile range over chunks; now+read = the ratio when every "
-          "record's bearing, theta and R are also read (a run logging every step); identical = "
-          "bit-identical step records at every step (now/numba), theta and R included")
+    if not args.scaling_only:
+        print("\nref = a k-d tree per step and SwarmController.step (neighbour_skin=None, fast=False); "
+              "now = the defaults (backend='numpy': neighbour list, lazy record fields, fused law); "
+              "numba = backend='numba'; steps/s from the median chunk (wall); ratio = ref/method "
+              "seconds per step, same run, wall; cpu ratio = the same from process CPU time; spread "
+              "= the method's interquartile range over chunks; now+read = the ratio when every "
+              "record's bearing, theta and R are also read (a run logging every step); identical = "
+              "bit-identical step records at every step (now/numba), theta and R included")
     if not args.no_scaling:
         backends = ["numpy", "numba"] if use_numba else ["numpy"]
         for backend in backends:
