@@ -575,9 +575,11 @@ class ListedSensor:
         #: the list's cell order at its last build and its inverse (agent -> position)
         self._order: IntArray | None = None
         self._inv = np.zeros(n, dtype=np.int64)
-        self._ag = np.empty((n, 4))
-        self._rec = np.empty((n, 4))
-        self._res = np.empty((n, 4))
+        # one block for the three row arrays the kernel reads at random: above 4 MiB (N >
+        # 43,690) numpy asks the kernel for transparent huge pages (madvise), so that the
+        # random reads cost fewer TLB misses
+        self._work = np.empty((3, n, 4))
+        self._ag, self._rec, self._res = self._work[0], self._work[1], self._work[2]
         self._buf_i = np.empty((4, n), dtype=np.int64)
         self._buf_f = np.empty((4, n))
         self._none = np.zeros(0)
