@@ -26,7 +26,8 @@ calls (39 warm, 40 cold by default); ratios are of medians, measured in the same
 A last table runs the dense mutual-approach scene
 (:func:`~robotarium_agg.baselines.barrier.dense_partner_scene`, robots on a 0.2 m grid each
 heading for a random partner) along a short trajectory of the exact ``interior_point`` solver,
-with the decentralized form beside it and, up to ``--reference-max`` agents, the methods of
+with the screened qdldl interior point (``ldl_interior_point``, same QP, same states, its own
+warm start) and the decentralized form beside it and, up to ``--reference-max`` agents, the methods of
 before as references in the same run: ``active_set`` (OSQP fallback), ``components``
 (projected Newton) and the previous decentralized solver (projected Newton on the split rows).
 
@@ -211,6 +212,7 @@ def dense_table(sizes: list[int], steps: int, reference_max: int) -> None:
         noms = []
         makers: dict[str, Callable[[], SparseBarrier]] = {
             "interior_point": lambda: SparseBarrier(solver="interior_point"),
+            "ldl_interior_point": lambda: SparseBarrier(solver="ldl_interior_point"),
             "decentralized": lambda: SparseBarrier(solver="decentralized")}
         if n <= reference_max:  # the methods of before, as references
             makers["active_set"] = lambda: SparseBarrier(solver="active_set")
@@ -249,12 +251,16 @@ def dense_table(sizes: list[int], steps: int, reference_max: int) -> None:
         print(f"{'':>6} decentralized: |u - u_nom|^2 above the centralized optimum by "
               f"{np.mean(gap):.3g} m^2/s^2 on average ({n} agents, "
               f"{np.mean(gap) / n:.2e} per agent)")
+        i_med = np.median([r[0] for r in ref[1:]])
+        l_med = np.median([r[0] for r in rec["ldl_interior_point"][1:]])
+        line = f"interior_point / ldl_interior_point = {i_med / l_med:.2f}x"
         if "active_set" in rec:
             a_med = np.median([r[0] for r in rec["active_set"][1:]])
-            i_med = np.median([r[0] for r in ref[1:]])
-            print(f"{'':>6} warm medians: active_set / interior_point = {a_med / i_med:.2f}x, "
-                  f"decentralized (old) / decentralized = "
-                  f"{np.median([r[0] for r in rec['decentralized (old)'][1:]]) / np.median([r[0] for r in rec['decentralized'][1:]]):.2f}x")
+            line = (f"active_set / ldl_interior_point = {a_med / l_med:.2f}x, "
+                    f"active_set / interior_point = {a_med / i_med:.2f}x, {line}, "
+                    f"decentralized (old) / decentralized = "
+                    f"{np.median([r[0] for r in rec['decentralized (old)'][1:]]) / np.median([r[0] for r in rec['decentralized'][1:]]):.2f}x")
+        print(f"{'':>6} warm medians: {line}")
     print("KKT = natural residual max|min(lam, slack)| (m/s, NaN for active_set); viol = worst "
           "centralized row violation of the returned u (m/s; the decentralized rows are halves "
           "of them); fallb = OSQP fallbacks of active_set plus calls answered by the policy; "

@@ -59,7 +59,7 @@ RPS_TOL = 1e-6
 #: OSQP vs cvxpy/Clarabel (Clarabel's default gap tolerance is 1e-8).
 SOLVER_TOL = 1e-6
 #: The exact centralized solvers without a fallback solver, each certified by its KKT residual.
-EXACT = ["components", "dense_active_set", "interior_point"]
+EXACT = ["components", "dense_active_set", "interior_point", "ldl_interior_point"]
 #: Constraint-satisfaction tolerance in m/s (OSQP eps_abs 1e-9, rows of size <= 0.4 m/s).
 FEAS_TOL = 1e-7
 
@@ -528,7 +528,8 @@ def test_bad_shapes_and_nan_name_the_argument():
         barrier_constraints(np.zeros((2, 3)), np.array([[0, 3]]), BarrierParams())
 
 
-@pytest.mark.parametrize("solver, module", [("osqp", "osqp"), ("cvxpy", "cvxpy")])
+@pytest.mark.parametrize("solver, module", [("osqp", "osqp"), ("cvxpy", "cvxpy"),
+                                            ("ldl_interior_point", "qdldl")])
 def test_missing_solver_names_the_extra(monkeypatch, solver, module):
     monkeypatch.setitem(sys.modules, module, None)  # makes `import module` fail
     with pytest.raises(ImportError, match=r"robotarium-agg\[baselines\]"):

@@ -202,7 +202,7 @@ def test_decentralized_coincident_agents_are_infeasible():
 # ------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("solver", ["dense_active_set", "interior_point"])
+@pytest.mark.parametrize("solver", ["dense_active_set", "interior_point", "ldl_interior_point"])
 def test_exact_solvers_equal_components_on_dense_scene(solver):
     """Same QP, same exact minimiser as projected Newton, KKT residual reported, no fallback."""
     x, partner = dense_partner_scene(144, seed=6)
@@ -221,7 +221,8 @@ def test_exact_solvers_equal_components_on_dense_scene(solver):
     assert bar.counters.fallbacks == 0
 
 
-@pytest.mark.parametrize("solver", ["decentralized", "dense_active_set", "interior_point"])
+@pytest.mark.parametrize("solver", ["decentralized", "dense_active_set", "interior_point",
+                                    "ldl_interior_point"])
 def test_new_solvers_deterministic_and_name_bad_input(solver):
     x, partner = dense_partner_scene(30, seed=2)
     u_nom = partner_velocity(x, partner, VMAX)
@@ -234,3 +235,179 @@ def test_new_solvers_deterministic_and_name_bad_input(solver):
     bad[0, 3] = np.nan
     with pytest.raises(ValueRangeError, match="x"):
         bar(bad, u_nom)
+
+
+# ------------------------------------------------------------------------------------------
+# The screened interior point factorized by qdldl (solver="ldl_interior_point")
+# ------------------------------------------------------------------------------------------
+
+
+def _certified(bar: SparseBarrier, tol: float = 1e-10):
+    res = bar.last_result
+    assert res is not None and res.status == "solved" and res.accepted
+    assert res.kkt_residual <= tol and res.max_violation <= tol
+    assert not res.solver_fallback
+    return res
+
+
+def test_ldl_equals_interior_point_along_a_medium_dense_trajectory():
+    """N = 400 dense grid: the same minimiser as interior_point (within 1e-8 m/s; both are
+    certified to 1e-10 m/s in the KKT residual), and the warm calls keep a fraction of the rows."""
+    pytest.importorskip("qdldl")
+    x, partner = dense_partner_scene(400, seed=4)
+    ldl = SparseBarrier(solver="ldl_interior_point")
+    ref = SparseBarrier(solver="interior_point")
+    for k in range(4):
+        u_nom = partner_velocity(x, partner, VMAX)
+        u = ldl(x, u_nom)
+        _certified(ldl)
+        u_ref = ref(x, u_nom)
+        _certified(ref)
+        assert np.max(np.abs(u - u_ref)) <= 1e-8
+        be = ldl._backend
+        if k > 0:  # screened by the previous answer: well under half of the rows
+            assert be.last_rows < 0.5 * be._layout.n_rows  # type: ignore[union-attr]
+        x = x + 0.033 * u
+    assert ldl.counters.fallbacks == 0
+
+
+def test_ldl_rows_left_out_that_turn_active_are_taken_back():
+    """A warm call whose nominal velocities are reversed: the previous answer's slacks screen out
+    rows that the new optimum needs. The answer is still the minimiser (against projected Newton
+    and cvxpy), certified over every row, with the interior point run again or the crossover
+    taking the rows in."""
+    pytest.importorskip("qdldl")
+    x, partner = dense_partner_scene(100, seed=5)
+    u_nom = partner_velocity(x, partner, VMAX)
+    bar = SparseBarrier(solver="ldl_interior_point")
+    bar(x, u_nom)
+    _certified(bar)
+    rng = np.random.default_rng(0)
+    for u2 in (-u_nom, VMAX * rng.standard_normal(u_nom.shape)):
+        u = bar(x, u2)
+        _certified(bar)
+        be = bar._backend
+        slack_ok = be.last_rows  # type: ignore[union-attr]
+        u_ref = SparseBarrier(solver="components")(x, u2)
+        assert np.max(np.abs(u - u_ref)) <= 1e-8
+        assert slack_ok > 0
+    cp = pytest.importorskip("cvxpy")
+    del cp
+    u_cvx = SparseBarrier(solver="cvxpy")(x, u2)
+    assert np.max(np.abs(u - u_cvx)) <= 1e-6
+
+
+def test_ldl_grows_the_row_set_when_a_left_out_row_is_violated():
+    """Force the growth path: screen with a tiny margin, so the first run misses rows."""
+    pytest.importorskip("qdldl")
+    x, partner = dense_partner_scene(64, seed=7)
+    u_nom = partner_velocity(x, partner, VMAX)
+    bar = SparseBarrier(solver="ldl_interior_point")
+    bar._backend.margin = 1e-6  # type: ignore[union-attr]
+    u = bar(x, u_nom)
+    _certified(bar)
+    assert bar._backend.last_rounds >= 2  # type: ignore[union-attr]
+    u_ref = SparseBarrier(solver="components")(x, u_nom)
+    assert np.max(np.abs(u - u_ref)) <= 1e-8
+
+
+def test_ldl_no_active_rows_and_speed_rows_only():
+    """Agents 2 m apart: with slow nominals no row is near (nothing screened in; u = u_nom
+    exactly), with fast ones only the speed rows act (each u_i the octagon projection)."""
+    pytest.importorskip("qdldl")
+    n = 9
+    x = np.vstack([2.0 * (np.arange(n) % 3), 2.0 * (np.arange(n) // 3)]).astype(float)
+    rng = np.random.default_rng(3)
+    slow = 0.01 * rng.standard_normal((2, n))
+    bar = SparseBarrier(solver="ldl_interior_point")
+    np.testing.assert_array_equal(bar(x, slow), slow)
+    _certified(bar)
+    assert bar._backend.last_rows == 0  # type: ignore[union-attr]
+    fast = 1.0 * rng.standard_normal((2, n))
+    u = bar(x, fast)
+    _certified(bar)
+    u_ref = SparseBarrier(solver="components")(x, fast)
+    assert np.max(np.abs(u - u_ref)) <= 1e-9
+
+
+def test_ldl_nearly_coincident_cluster_and_coincident_agents():
+    """A hexagonal cluster 0.5 mm beyond the safety distance (every row nearly tight, many
+    degenerate), random nominals: the minimiser. Two coincident agents: infeasible, policy."""
+    pytest.importorskip("qdldl")
+    r = 0.17
+    pts = [(0.0, 0.0)]
+    for ring in (1, 2):
+        for k in range(6 * ring):
+            a = 2 * np.pi * k / (6 * ring)
+            pts.append(((r + 5e-4) * ring * np.cos(a), (r + 5e-4) * ring * np.sin(a)))
+    x = np.array(pts).T
+    rng = np.random.default_rng(11)
+    u_nom = VMAX * rng.standard_normal(x.shape)
+    bar = SparseBarrier(solver="ldl_interior_point")
+    u = bar(x, u_nom)
+    _certified(bar)
+    u_ref = SparseBarrier(solver="components")(x, u_nom)
+    assert np.max(np.abs(u - u_ref)) <= 1e-8
+    xc = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    bad = SparseBarrier(solver="ldl_interior_point", policy="zero")
+    with pytest.warns(BarrierWarning, match="zero"):
+        out = bad(xc, np.ones((2, 3)) * 0.05)
+    res = bad.last_result
+    assert res is not None and res.status == "infeasible" and not res.accepted
+    np.testing.assert_array_equal(out, 0.0)
+
+
+def test_ldl_warm_start_carried_across_pair_set_rebuilds():
+    """skin = 0: the pair set is rebuilt whenever it changes; the multipliers are carried by
+    pair (i, j). Every call equals a fresh object's answer (1e-8 m/s), and reset() makes the
+    next answer bit-identical to a fresh object's."""
+    pytest.importorskip("qdldl")
+    from robotarium_agg.core.nominal import straight_line_velocity
+
+    x, _ = dense_partner_scene(81, seed=8, pitch=0.3)
+    x = x - x.mean(axis=1, keepdims=True)  # a 0.3 m grid converging on its centre
+    warm = SparseBarrier(solver="ldl_interior_point", skin=0.0)
+    rebuilt = 0
+    for _ in range(8):
+        u_nom = straight_line_velocity(x, np.zeros(2), v_max=VMAX)
+        u = warm(x, u_nom)
+        res = _certified(warm)
+        rebuilt += res.rebuilt
+        u_cold = SparseBarrier(solver="ldl_interior_point")(x, u_nom)
+        assert np.max(np.abs(u - u_cold)) <= 1e-8
+        x = x + 0.033 * u
+    assert rebuilt >= 2  # the first call and at least one change of the pair set
+    warm.reset()
+    np.testing.assert_array_equal(warm(x, u_nom),
+                                  SparseBarrier(solver="ldl_interior_point", skin=0.0)(x, u_nom))
+
+
+def test_upper_normal_factor_and_gram_solver_equal_dense_solves():
+    """The qdldl pieces against numpy: ``I + C^T diag(D) C`` (first factorization and numeric
+    re-factorization with the same pattern), and ``(C C^T + delta I)`` (kept while C is the
+    same, rebuilt when it changes)."""
+    qdldl = pytest.importorskip("qdldl")
+    import scipy.sparse as sp
+
+    from robotarium_agg.baselines.barrier.ldl_interior_point import UpperNormal, gram_solver
+
+    rng = np.random.default_rng(9)
+    C = sp.random(60, 30, density=0.1, random_state=rng, format="csr")
+    C.data = rng.standard_normal(C.nnz)
+    Cd = C.toarray()
+    normal = UpperNormal(C, qdldl)
+    rhs = rng.standard_normal(30)
+    for _ in range(3):
+        D = np.exp(rng.uniform(-8, 8, 60))
+        K = np.eye(30) + Cd.T @ (D[:, None] * Cd)
+        x = normal.factor(D)(rhs)
+        np.testing.assert_allclose(K @ x, rhs, atol=1e-9 * np.linalg.norm(K, 2))
+    gram = gram_solver(qdldl)
+    b = rng.standard_normal(60)
+    for delta in (1e-4, 1e-4, 1e-2):
+        y = gram(C, delta, b)
+        np.testing.assert_allclose((Cd @ Cd.T + delta * np.eye(60)) @ y, b, atol=1e-8)
+    C2 = C.copy()
+    C2.data = C2.data * 2.0
+    y2 = gram(C2, 1e-2, b)
+    np.testing.assert_allclose((4 * Cd @ Cd.T + 1e-2 * np.eye(60)) @ y2, b, atol=1e-8)

@@ -17,7 +17,7 @@ sim/           numpy, scipy; numba lazy                    core, io
 robotarium/    the testbed's libraries (testbed_libraries  core, io; its command-line
                ()); rps only in robotarium/rps_compat/      front ends cli_*.py: viz lazy
 testbed/       the testbed's libraries                     core, io, robotarium; viz lazy
-baselines/     numpy, scipy; cvxpy, osqp lazy              core, sim (the unicycle integrator)
+baselines/     numpy, scipy; cvxpy, osqp, qdldl lazy       core, sim (the unicycle integrator)
 studies/       numpy, scipy; the extras lazy               core, io, sim, baselines; viz lazy
                                                            (a study's command draws its figures)
 viz/           numpy; matplotlib lazy                      core, io, robotarium, studies
@@ -51,7 +51,8 @@ PKG = Path(robotarium_agg.__file__).resolve().parent
 ROOT = PKG.parent
 
 #: Import names of the optional extras of pyproject.toml (rps, plot, baselines, dask, fast).
-EXTRAS = frozenset({"rps", "matplotlib", "cvxpy", "osqp", "dask", "distributed", "numba"})
+EXTRAS = frozenset({"rps", "matplotlib", "cvxpy", "osqp", "qdldl", "dask", "distributed",
+                    "numba"})
 SCIENTIFIC = frozenset({"numpy", "scipy"})
 TESTBED_LIBS = _libraries.testbed_libraries(include_rps=False)
 
@@ -65,7 +66,7 @@ BUDGETS: dict[str, tuple[frozenset[str], frozenset[str], frozenset[str], frozens
                    frozenset({"core", "io", "robotarium"}), frozenset()),
     "testbed": (TESTBED_LIBS, frozenset(), frozenset({"core", "io", "robotarium", "testbed"}),
                 frozenset({"viz"})),
-    "baselines": (SCIENTIFIC, frozenset({"cvxpy", "osqp"}),
+    "baselines": (SCIENTIFIC, frozenset({"cvxpy", "osqp", "qdldl"}),
                   frozenset({"core", "sim", "baselines"}), frozenset()),
     "studies": (SCIENTIFIC, EXTRAS - {"rps"},
                 frozenset({"core", "io", "sim", "baselines", "studies"}), frozenset({"viz"})),
@@ -271,8 +272,8 @@ def test_the_extras_are_those_of_pyproject() -> None:
     extras = meta["project"]["optional-dependencies"]
     assert {"rps", "plot", "baselines", "dask", "fast"} <= set(extras)
     to_import = {"robotarium-python-simulator": {"rps"}, "matplotlib": {"matplotlib"},
-                 "cvxpy": {"cvxpy"}, "osqp": {"osqp"}, "dask": {"dask", "distributed"},
-                 "numba": {"numba"}}
+                 "cvxpy": {"cvxpy"}, "osqp": {"osqp"}, "qdldl": {"qdldl"},
+                 "dask": {"dask", "distributed"}, "numba": {"numba"}}
     named = set()
     for key in ("rps", "plot", "baselines", "dask", "fast"):
         for req in extras[key]:

@@ -41,6 +41,7 @@ from .cvxpy_solver import CvxpyBackend
 from .decentralized import DecentralizedBackend
 from .dense_active_set import DenseActiveSetBackend
 from .interior_point import InteriorPointBackend
+from .ldl_interior_point import LdlInteriorPointBackend
 from .osqp_solver import OsqpBackend
 from .pairs import IntArray, all_pairs, candidate_pairs
 from .params import PAIR_MODES, POLICIES, SOLVERS, BarrierParams, choice
@@ -116,7 +117,7 @@ class SparseBarrier:
         0.05 m: along an aggregation trajectory skins of 0, 0.02, 0.05 and 0.1 m were within
         the machine's timing noise of one another, 0.05 m had the lowest mean at N = 400.
     solver : {"osqp", "active_set", "cvxpy", "components", "decentralized", "interior_point",
-              "dense_active_set"}
+              "dense_active_set", "ldl_interior_point"}
         ``"osqp"`` (default): OSQP directly, to ``eps_abs``/``eps_rel``. ``"active_set"``: a
         primal-dual active-set method warm-started from the previous call's active set (one
         sparse SPD factorization per iteration, typically 3-5 per call along a trajectory),
@@ -142,7 +143,12 @@ class SparseBarrier:
         agents. ``"dense_active_set"``: the active-set method with dense numpy solves of the
         working set's size, warm-started, certified by its KKT residual, handing an unsettled
         iteration to the interior point (:mod:`.dense_active_set`); meant for rps-sized
-        swarms (up to a few hundred agents).
+        swarms (up to a few hundred agents). ``"ldl_interior_point"``: the interior point of
+        ``"interior_point"`` on the rows within ``0.1 v_max`` of slack at the previous answer
+        only, factorized by qdldl with its symbolic analysis kept across iterations, then the
+        crossover and the KKT certificate over every row (:mod:`.ldl_interior_point`; needs
+        qdldl, which comes with osqp); the same minimiser, several times faster on the dense
+        scenes.
     policy : {"scale_nominal", "zero", "last_good", "raise"}
         What to return when the solve status is not ``solved`` (infeasible, inaccurate,
         iteration limit, solver error). Each case is counted in :attr:`counters` and recorded
@@ -239,7 +245,8 @@ class SparseBarrier:
         self.active_set_max_iter = positive_int(active_set_max_iter, "active_set_max_iter")
         self.newton_max_iter = positive_int(newton_max_iter, "newton_max_iter")
         self._backend: (OsqpBackend | ActiveSetBackend | CvxpyBackend | ComponentNewtonBackend
-                        | DecentralizedBackend | InteriorPointBackend | DenseActiveSetBackend)
+                        | DecentralizedBackend | InteriorPointBackend | DenseActiveSetBackend
+                        | LdlInteriorPointBackend)
         if self.solver == "dense_active_set":
             self._backend = DenseActiveSetBackend(G=self._G, c=self._c,
                                                   v_bound=self.params.speed_bound,
@@ -250,6 +257,11 @@ class SparseBarrier:
             self._backend = InteriorPointBackend(tol=self.active_set_tol,
                                                  polish_max_iter=self.newton_max_iter,
                                                  v_bound=self.params.speed_bound)
+        elif self.solver == "ldl_interior_point":
+            self._backend = LdlInteriorPointBackend(tol=self.active_set_tol,
+                                                    margin=0.1 * self.params.v_max,
+                                                    polish_max_iter=self.newton_max_iter,
+                                                    v_bound=self.params.speed_bound)
         elif self.solver == "components":
             self._backend = ComponentNewtonBackend(tol=self.active_set_tol,
                                                    max_iter=self.newton_max_iter)
@@ -279,7 +291,7 @@ class SparseBarrier:
         self._cache = None
         self._last_good = None
         if isinstance(self._backend, (ActiveSetBackend, ComponentNewtonBackend,
-                                      DenseActiveSetBackend)):
+                                      DenseActiveSetBackend, LdlInteriorPointBackend)):
             self._backend.forget()
 
     # -- pair set ---------------------------------------------------------------------------
@@ -354,7 +366,7 @@ class SparseBarrier:
             lo, hi = wall_bounds(xa, p.boundary, p.safety_radius, p.boundary_gain)
         solver_fallback = False
         if isinstance(self._backend, (OsqpBackend, ActiveSetBackend, ComponentNewtonBackend,
-                                      InteriorPointBackend)):
+                                      InteriorPointBackend, LdlInteriorPointBackend)):
             lower, upper = row_bounds(pattern, b, self._c, lo, hi)
             u_prev = self._cache.u_prev
             x0 = None

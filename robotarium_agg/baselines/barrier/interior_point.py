@@ -96,12 +96,18 @@ class _NormalPattern:
 
 
 def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
-                   normal: Callable[[FloatArray], sp.csc_matrix], *, mu_tol: float = 1e-15,
-                   res_tol: float = 1e-9, max_iter: int = 80
+                   normal: Callable[[FloatArray], sp.csc_matrix] | None, *, mu_tol: float = 1e-15,
+                   res_tol: float = 1e-9, max_iter: int = 80,
+                   factor: Callable[[FloatArray], Callable[[FloatArray], FloatArray]] | None = None,
+                   start: tuple[FloatArray, FloatArray] | None = None
                    ) -> tuple[FloatArray, FloatArray, FloatArray, int, bool]:
     """Mehrotra predictor-corrector on ``min |u - u_nom|^2/2, C u <= d`` (see module docstring).
 
-    ``normal(D)`` returns ``I + C^T diag(D) C`` (CSC). Stops when the complementarity
+    ``normal(D)`` returns ``I + C^T diag(D) C`` (CSC), factorized by SuperLU; or ``factor(D)``
+    (when given, ``normal`` is not used) factorizes it itself and returns its solve function
+    (:mod:`.ldl_interior_point`: qdldl with the symbolic analysis kept). ``start = (lam, w)``
+    (both > 0) replaces the default starting point ``lam = 0.1``, ``w = max(d - C u_nom, 0) +
+    0.1`` (then ``u = u_nom - C^T lam``). Stops when the complementarity
     ``mu = lam^T w / m`` is below ``mu_tol``, or when the residual grows a hundredfold late in
     the iteration (round-off of the ill-conditioned late Newton systems; the previous iterate is
     returned). Returns ``(u, lam, w, iterations, converged)``; ``converged`` when ``mu`` is
@@ -111,8 +117,12 @@ def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: Fl
     u = u_nom.copy()
     if m == 0:
         return u, np.zeros(0), np.zeros(0), 0, True
-    w = np.maximum(d - C @ u, 0.0) + 0.1
-    lam = np.full(m, 0.1)
+    if start is None:
+        w = np.maximum(d - C @ u, 0.0) + 0.1
+        lam = np.full(m, 0.1)
+    else:
+        lam, w = start[0].copy(), start[1].copy()
+        u = u_nom - CT @ lam
     it = 0
     converged = False
     prev: tuple[FloatArray, FloatArray, FloatArray, float] | None = None
@@ -130,14 +140,20 @@ def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: Fl
         prev = (u, lam.copy(), w.copy(), res)
         it += 1
         D = lam / w
-        K = normal(D)
-        try:
-            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options={"SymmetricMode": True})
-        except RuntimeError:  # singular: cannot happen for I + PSD, but do not hide it
-            break
-
-        solve = lu.solve
+        if factor is not None:
+            try:
+                solve = factor(D)
+            except (RuntimeError, ValueError):  # singular: cannot happen for I + PSD
+                break
+        else:
+            assert normal is not None  # internal invariant, not user input
+            K = normal(D)
+            try:
+                lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options={"SymmetricMode": True})
+            except RuntimeError:  # singular: cannot happen for I + PSD, but do not hide it
+                break
+            solve = lu.solve
         du, dlam, dw = _direction(C, CT, solve, D, r_d, r_p, lam, w, -lam * w)
         alpha = _step(lam, dlam, w, dw, 1.0)
         mu_aff = float((lam + alpha * dlam) @ (w + alpha * dw)) / m
@@ -180,7 +196,9 @@ def _step(lam: FloatArray, dlam: FloatArray, w: FloatArray, dw: FloatArray, eta:
 
 def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
               lam: FloatArray, w: FloatArray, *, tol: float, max_iter: int = 12,
-              delta: float = 1e-5) -> tuple[FloatArray, FloatArray, float, int]:
+              delta: float = 1e-5,
+              spd_solve: Callable[[sp.csr_matrix, float, FloatArray], FloatArray] = _spd_solve
+              ) -> tuple[FloatArray, FloatArray, float, int]:
     """From an interior-point answer to the exact one: hold the rows with ``lam > w``, exactly.
 
     The rows ``A`` with ``lam_k > w_k`` are taken as the active set and the multipliers are
@@ -193,7 +211,9 @@ def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatAr
     a violated row joins it (a primal-dual active-set step, as :mod:`.active_set`). This
     repeats until the KKT (natural) residual ``max_k |min(lam_k, s_k)|`` is at most ``tol``
     (m/s) or after ``max_iter`` solves (measured on the dense scene at N = 2000: one solve, or
-    five when ``A`` was inconsistent). Returns the best ``(lam, u, residual, solves)``.
+    five when ``A`` was inconsistent). ``spd_solve(C_A, delta, rhs)`` solves
+    ``(C_A C_A^T + delta I) x = rhs`` (default: SuperLU, :func:`.components._spd_solve`).
+    Returns the best ``(lam, u, residual, solves)``.
     """
     lam = np.where(lam > w, lam, 0.0)
     act = lam > 0.0
@@ -211,7 +231,7 @@ def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatAr
         if not len(rows):
             break
         lam = lam.copy()
-        lam[rows] += _spd_solve(C[rows], delta, -s[rows])
+        lam[rows] += spd_solve(C[rows], delta, -s[rows])
         neg = lam < 0.0
         lam[neg] = 0.0
         act &= ~neg

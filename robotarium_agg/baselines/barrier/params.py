@@ -27,7 +27,7 @@ SPEED_LIMITS = ("octagon", "box", "none")
 POLICIES = ("scale_nominal", "zero", "last_good", "raise")
 #: QP back ends.
 SOLVERS = ("osqp", "active_set", "cvxpy", "components", "decentralized", "interior_point",
-           "dense_active_set")
+           "dense_active_set", "ldl_interior_point")
 #: Pair selection: only pairs that can be active (``"sparse"``) or every pair (``"all"``, as rps).
 PAIR_MODES = ("sparse", "all")
 #: rps v1 and v2 use a wall gain of 0.4 * barrier_gain (v1 rps/utilities/barrier_certificates.py L141-160).

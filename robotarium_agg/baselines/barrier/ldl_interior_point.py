@@ -1,0 +1,317 @@
+"""Exact back end for dense scenes: the interior point on a screened row set, factorized by qdldl.
+
+The same centralized barrier QP as :mod:`.interior_point` (Wang, Ames, Egerstedt 2017; rows
+``C u <= d`` in m/s), the same Mehrotra iteration, crossover and certificate (the KKT (natural)
+residual ``max_k |min(lam_k, s_k)|`` over *every* row), with two changes that make a call
+cheaper on the dense scenes:
+
+* **Screening.** The interior point runs on the rows whose slack at a reference velocity is at
+  most ``margin`` (m/s) only: the previous call's answer (this object's, same number of agents),
+  or on a first call the smaller of the slacks at ``u_nom`` and at ``u = 0``. The rows left out
+  are not assumed inactive: the crossover runs on all rows (a violated row joins its active set),
+  and the answer is certified over all rows. If it is not certified, the rows within ``margin``
+  of the current answer join and the interior point runs again (at most ``rounds`` times; then
+  projected Newton on the dual polishes, as in :mod:`.interior_point`). A left-out row that is
+  satisfied at the answer has ``lam = 0`` and slack ``>= 0``, so it does not change the KKT
+  residual: the answer is the minimiser of the full QP whenever it is certified. On the dense
+  scene (0.2 m grid, N = 2000) ``margin = 0.02`` m/s keeps about 5,000 of the 27,500 rows, and
+  the factor of the normal matrix has about 130,000 entries instead of 320,000.
+* **qdldl.** Each iteration factorizes the upper triangle of ``I + C_R^T diag(lam / w) C_R``
+  with qdldl (the LDL^T of OSQP; Stellato et al.): the ordering (AMD) and symbolic analysis are
+  done once per screened row set and the numeric factorization is redone in place
+  (``Solver.update``) at every iteration. The crossover's ``(C_A C_A^T + delta I)`` solves use
+  qdldl too.
+
+qdldl is imported when the back end is made (it comes with ``osqp``, in the extra
+``robotarium-agg[baselines]``); if it is missing, an ``ImportError`` names the solver and the
+extra (:func:`~robotarium_agg.core.optional.optional_import`, as for OSQP and cvxpy).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ...core.optional import optional_import
+from ...core.validate import FloatArray
+from .components import _Layout
+from .constraints import Pattern, carry_rows
+from .dual_newton import _DIVERGED, projected_newton
+from .interior_point import crossover, interior_point
+from .results import RawSolve
+
+__all__ = ["LdlInteriorPointBackend", "UpperNormal"]
+
+#: How many times the interior point may run per call (screened, then grown row sets).
+_ROUNDS = 3
+#: Proximal weight and most steps of the crossover. :mod:`.interior_point` uses 1e-5 and 12:
+#: on the dense scene at N = 2000 (calls 4-6 of a trajectory) its crossover wandered off
+#: (multiplier steps of 1e-2 from rows 1e-8 m/s off tight) and stalled at 2e-9 m/s after 12
+#: steps; with 1e-4 every call was certified in 4-6 steps (the factorization is kept while
+#: the active set does not change, so a step then costs one solve).
+_CROSSOVER_DELTA = 1e-4
+_CROSSOVER_STEPS = 20
+
+
+def _import_qdldl() -> Any:
+    return optional_import("qdldl", extra="baselines",
+                           needed_by="SparseBarrier(solver='ldl_interior_point')")
+
+
+class UpperNormal:
+    """The upper triangle (CSC) of ``I + C^T diag(D) C`` for a CSR ``C``, factorized by qdldl.
+
+    The pattern is fixed by ``C``'s structure and the products of ``C``'s entries are taken once;
+    :meth:`factor` computes the values (one weighted ``bincount`` over the rows' entry pairs),
+    factorizes on the first call and re-factorizes numerically (same ordering and symbolic
+    analysis) on later ones, and returns the solve.
+    """
+
+    def __init__(self, C: sp.csr_matrix, qdldl: Any) -> None:
+        n = C.shape[1]
+        lens = np.diff(C.indptr)
+        rows_of = np.repeat(np.arange(C.shape[0]), lens)
+        parts_p, parts_q = [], []
+        for ln in np.unique(lens):
+            if ln == 0:
+                continue
+            rows = np.flatnonzero(lens == ln)
+            base = C.indptr[rows]
+            a, b = np.meshgrid(np.arange(ln), np.arange(ln), indexing="ij")
+            parts_p.append((base[:, None] + a.ravel()[None, :]).ravel())
+            parts_q.append((base[:, None] + b.ravel()[None, :]).ravel())
+        p = np.concatenate(parts_p) if parts_p else np.zeros(0, dtype=np.int64)
+        q = np.concatenate(parts_q) if parts_q else np.zeros(0, dtype=np.int64)
+        ci, cj = C.indices[p].astype(np.int64), C.indices[q].astype(np.int64)
+        up = ci <= cj  # upper triangle: row index <= column index
+        p, q, ci, cj = p[up], q[up], ci[up], cj[up]
+        diag = np.arange(n, dtype=np.int64)
+        key = np.concatenate([cj * n + ci, diag * n + diag])  # column-major order
+        uniq, inv = np.unique(key, return_inverse=True)
+        self.term_row = rows_of[p]
+        self.pq = C.data[p] * C.data[q]
+        self.inv = inv[: len(p)]
+        self.nnz = len(uniq)
+        self.base = np.bincount(inv[len(p):], minlength=self.nnz).astype(np.float64)  # I
+        self.indices = (uniq % n).astype(np.int32)
+        self.indptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(uniq // n, minlength=n), out=self.indptr[1:])
+        self.n = n
+        self._qdldl = qdldl
+        self._solver: Any = None
+
+    def factor(self, D: FloatArray) -> Callable[[FloatArray], FloatArray]:
+        """Factorize ``I + C^T diag(D) C`` and return its solve."""
+        vals = self.base + np.bincount(self.inv, weights=D[self.term_row] * self.pq,
+                                       minlength=self.nnz)
+        K = sp.csc_matrix((vals, self.indices, self.indptr), shape=(self.n, self.n))
+        if self._solver is None:
+            self._solver = self._qdldl.Solver(K, upper=True)
+        else:
+            self._solver.update(K, upper=True)
+        solve: Callable[[FloatArray], FloatArray] = self._solver.solve
+        return solve
+
+    @property
+    def factor_nnz(self) -> int:
+        """Entries of the last factor ``L`` (0 before the first :meth:`factor`)."""
+        return 0 if self._solver is None else int(self._solver.factors()[0].nnz)
+
+
+def gram_solver(qdldl: Any) -> Callable[[sp.csr_matrix, float, FloatArray], FloatArray]:
+    """``(Cf, delta, rhs) -> (Cf Cf^T + delta I)^-1 rhs`` by qdldl (the rhs if that fails).
+
+    The last factorization is kept and reused while ``Cf`` and ``delta`` are the same (the
+    crossover's proximal steps on an unchanged active set).
+    """
+    last: list[Any] = [None, None]  # (key arrays, solver)
+
+    def same(Cf: sp.csr_matrix, delta: float) -> bool:
+        key = last[0]
+        return (key is not None and key[3] == delta and key[4] == Cf.shape
+                and np.array_equal(key[0], Cf.indptr) and np.array_equal(key[1], Cf.indices)
+                and np.array_equal(key[2], Cf.data))
+
+    def solve(Cf: sp.csr_matrix, delta: float, rhs: FloatArray) -> FloatArray:
+        if not same(Cf, delta):
+            k = Cf.shape[0]
+            G = sp.triu((Cf @ Cf.T).tocsr(), format="csc") + delta * sp.identity(k, format="csc")
+            try:
+                last[1] = qdldl.Solver(G.tocsc(), upper=True)
+            except (RuntimeError, ValueError):  # not factorizable to working precision
+                last[0] = last[1] = None
+                return rhs.copy()
+            last[0] = (Cf.indptr.copy(), Cf.indices.copy(), Cf.data.copy(), delta, Cf.shape)
+        out = np.asarray(last[1].solve(rhs))
+        return out if np.all(np.isfinite(out)) else rhs.copy()
+
+    return solve
+
+
+class LdlInteriorPointBackend:
+    """Screened interior point with qdldl, crossover, certificate (see module docstring).
+
+    Parameters
+    ----------
+    tol : float
+        KKT (natural) residual in m/s at which the answer counts as solved.
+    margin : float
+        Screening margin in m/s: the interior point sees the rows whose slack at the reference
+        velocity is at most this.
+    max_iter : int
+        Interior-point iterations per run at most.
+    polish_max_iter : int
+        Projected-Newton iterations of the polish at most.
+    v_bound : float
+        Largest speed the speed rows admit, m/s (``inf`` without speed rows).
+    """
+
+    def __init__(self, *, tol: float, margin: float, max_iter: int = 80,
+                 polish_max_iter: int = 200, v_bound: float = float("inf"),
+                 delta: float = 1e-10) -> None:
+        self._qdldl = _import_qdldl()
+        self._gram = gram_solver(self._qdldl)
+        self.tol = tol
+        self.margin = margin
+        self.max_iter = max_iter
+        self.polish_max_iter = polish_max_iter
+        self.v_bound = v_bound
+        self.delta = delta
+        self.mu_tol = 1e-15
+        self.theta_factor = 0.5
+        self.fallbacks = 0  # never incremented: there is no fallback solver
+        self._layout: _Layout | None = None
+        self._u_prev: FloatArray | None = None
+        self._lam_prev: FloatArray | None = None  # multipliers of the previous call's rows
+        self._lam_layout: _Layout | None = None
+        #: KKT residual of the last call's answer (m/s); its interior-point iterations (all
+        #: runs), crossover and polish solves; interior-point runs; rows the first run kept.
+        self.last_kkt = float("nan")
+        self.last_iterations = (0, 0)
+        self.last_rounds = 0
+        self.last_rows = 0
+
+    def forget(self) -> None:
+        """Drop the previous answer (the screening reference and warm start of the next call)."""
+        self._u_prev = self._lam_prev = self._lam_layout = None
+
+    def _warm_lam(self, lay: _Layout) -> FloatArray | None:
+        """The previous call's multipliers on the rows of ``lay`` (pairs matched by ``(i, j)``,
+        the per-agent rows by position), None if there are none."""
+        old, lam = self._lam_layout, self._lam_prev
+        if old is None or lam is None or old.n_agents != lay.n_agents:
+            return None
+        if old is lay:
+            return lam
+        out = np.zeros(lay.n_rows)
+        for sgn in (1.0, -1.0):
+            sel_old = np.flatnonzero(old.sign == sgn)
+            sel_new = np.flatnonzero(lay.sign == sgn)
+            if not len(sel_old) or not len(sel_new):
+                continue
+            full = np.zeros(old.pattern.n_rows)
+            full[old.src[sel_old]] = lam[sel_old]
+            out[sel_new] = carry_rows(old.pattern, lay.pattern, full)[lay.src[sel_new]]
+        return out
+
+    def solve(self, pattern: Pattern, data: FloatArray, lower: FloatArray, upper: FloatArray,
+              q: FloatArray, rebuilt: bool, x0: FloatArray | None) -> RawSolve:
+        """Solve the QP; same arguments as :meth:`.OsqpBackend.solve` (``x0`` unused)."""
+        t0 = time.perf_counter()
+        lay = self._layout
+        if lay is None or lay.pattern is not pattern:
+            lay = _Layout(pattern, lower, upper, False)
+            self._layout = lay
+        C = lay.matrix(data)
+        CT = C.T.tocsr()
+        d = lay.bounds(lower, upper)
+        u_nom = -q
+        if np.any((np.diff(C.indptr) == 0) & (d < 0)):  # 0 <= d < 0: coincident agents
+            return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
+                            "(coincident agents)", iterations=0,
+                            solve_time=time.perf_counter() - t0)
+        # rows the iteration may keep: all but the pair rows implied by the speed rows
+        keep = ~((lay.src < lay.m) & (d >= 2.0 * self.v_bound))
+        ref = self._u_prev
+        lam_warm = None
+        if ref is not None and ref.shape == u_nom.shape:
+            slack = d - C @ ref
+            lam_warm = self._warm_lam(lay)
+        else:
+            slack = np.minimum(d - C @ u_nom, d)
+        theta = self.theta_factor * self.margin
+        work = keep & (slack <= self.margin)
+        self.last_rows = int(np.count_nonzero(work))
+        it_ipm = it_x = rounds = 0
+        kkt = np.inf
+        lam = np.zeros(lay.n_rows)
+        u = u_nom.copy()
+        while True:
+            rounds += 1
+            rows = np.flatnonzero(work)
+            Cr = C[rows]
+            normal = UpperNormal(Cr, self._qdldl)
+            start = None
+            if lam_warm is not None:  # the reference answer, pushed inside
+                start = (np.maximum(lam_warm[rows], 0.0) + theta,
+                         np.maximum(slack[rows], 0.0) + theta)
+            u_r, lam_r, w_r, it, _ = interior_point(
+                Cr, Cr.T.tocsr(), d[rows], u_nom, None, max_iter=self.max_iter,
+                mu_tol=self.mu_tol, factor=normal.factor, start=start)
+            it_ipm += it
+            lam0 = np.zeros(lay.n_rows)
+            lam0[rows] = np.maximum(lam_r, 0.0)
+            slack = d - C @ u_r
+            outside = keep & ~work
+            if rounds < _ROUNDS and np.any(outside & (slack < -self.tol)):
+                # a row left out is violated: run again with the rows near this answer
+                work |= outside & (slack <= self.margin)
+                lam_warm = lam0
+                continue
+            w = np.full(lay.n_rows, np.inf)
+            w[rows] = w_r
+            lam_c, u_c, kkt_c, it_c = crossover(C, CT, d, u_nom, lam0, w, tol=self.tol,
+                                                max_iter=_CROSSOVER_STEPS,
+                                                delta=_CROSSOVER_DELTA, spd_solve=self._gram)
+            it_x += it_c
+            if kkt_c < kkt:
+                lam, u, kkt = lam_c, u_c, kkt_c
+            if kkt <= self.tol or rounds >= _ROUNDS:
+                break
+            slack = d - C @ u_c
+            grow = outside & (slack <= self.margin)
+            if not np.any(grow):
+                break
+            work |= grow
+            lam_warm = lam_c
+        it2, diverged = 0, False
+        comp_res = np.array([kkt])
+        if kkt > self.tol:  # not certified: projected Newton from there, on every row
+            lam, u, comp_res, it2, _, diverged = projected_newton(
+                C, CT, d, u_nom, lam, lay.row_comp, lay.var_comp, lay.n_comp, tol=self.tol,
+                max_iter=self.polish_max_iter, delta_min=self.delta, spd_solve=self._gram)
+        it2 += it_x
+        self.last_iterations = (it_ipm, it2)
+        self.last_rounds = rounds
+        if diverged:
+            self.forget()
+            return RawSolve(u=None, status="infeasible",
+                            solver_status=f"polish: multipliers beyond {_DIVERGED:g} "
+                            "(dual unbounded: infeasible rows)", iterations=it_ipm + it2,
+                            solve_time=time.perf_counter() - t0)
+        kkt = float(np.max(comp_res, initial=0.0))
+        self.last_kkt = kkt
+        self._u_prev = u.copy()
+        self._lam_prev, self._lam_layout = lam, lay
+        n = pattern.n_agents
+        status = "solved" if kkt <= self.tol else "inaccurate"
+        note = (f"screened interior point (qdldl): {self.last_rows} of {int(keep.sum())} rows, "
+                f"{rounds} run(s), {it_ipm} iterations, crossover/polish {it2}, KKT residual "
+                f"{kkt:.2e} m/s")
+        return RawSolve(u=u.reshape(n, 2).T.copy(), status=status, solver_status=note,
+                        iterations=it_ipm + it2, solve_time=time.perf_counter() - t0,
+                        kkt_residual=kkt)
