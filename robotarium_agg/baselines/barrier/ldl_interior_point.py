@@ -2,25 +2,32 @@
 
 The same centralized barrier QP as :mod:`.interior_point` (Wang, Ames, Egerstedt 2017; rows
 ``C u <= d`` in m/s), the same Mehrotra iteration, crossover and certificate (the KKT (natural)
-residual ``max_k |min(lam_k, s_k)|`` over *every* row), with two changes that make a call
+residual ``max_k |min(lam_k, s_k)|`` over *every* row), with four changes that make a call
 cheaper on the dense scenes:
 
-* **Screening.** The interior point runs on the rows whose slack at a reference velocity is at
-  most ``margin`` (m/s) only: the previous call's answer (this object's, same number of agents),
+* **Screening.** The interior point runs only on the rows whose slack at a reference velocity
+  is at most ``margin`` (m/s): the previous call's answer (this object's, same number of agents),
   or on a first call the smaller of the slacks at ``u_nom`` and at ``u = 0``. The rows left out
-  are not assumed inactive: the crossover runs on all rows (a violated row joins its active set),
-  and the answer is certified over all rows. If it is not certified, the rows within ``margin``
-  of the current answer join and the interior point runs again (at most ``rounds`` times; then
-  projected Newton on the dual polishes, as in :mod:`.interior_point`). A left-out row that is
-  satisfied at the answer has ``lam = 0`` and slack ``>= 0``, so it does not change the KKT
-  residual: the answer is the minimiser of the full QP whenever it is certified. On the dense
-  scene (0.2 m grid, N = 2000) ``margin = 0.02`` m/s keeps about 5,000 of the 27,500 rows, and
-  the factor of the normal matrix has about 130,000 entries instead of 320,000.
+  are not assumed inactive. If one of them is violated at the interior point's answer, the rows
+  within ``margin`` of that answer join and the interior point runs again, from there; the
+  crossover runs on all rows (a violated row joins its active set); the answer is certified over
+  all rows, and if it is not, the rows within ``margin`` of it join and the interior point runs
+  again (at most ``_ROUNDS`` runs in all; then projected Newton on the dual polishes, as in
+  :mod:`.interior_point`). A left-out row that is satisfied at the answer has ``lam = 0`` and
+  slack ``>= 0`` and does not change the KKT residual, so a certified answer is the minimiser of
+  the full QP. On the dense scene (0.2 m grid, N = 2000) ``margin = 0.02`` m/s keeps about 5,400
+  of the 27,553 rows, and the factor of the normal matrix has about 130,000 entries instead of
+  320,000.
 * **qdldl.** Each iteration factorizes the upper triangle of ``I + C_R^T diag(lam / w) C_R``
   with qdldl (the LDL^T of OSQP; Stellato et al.): the ordering (AMD) and symbolic analysis are
   done once per screened row set and the numeric factorization is redone in place
   (``Solver.update``) at every iteration. The crossover's ``(C_A C_A^T + delta I)`` solves use
-  qdldl too.
+  qdldl too, the factorization kept while the active set does not change.
+* **Warm start.** The interior point starts from the previous call's multipliers (pairs
+  matched by ``(i, j)`` across pair-set rebuilds) and the slacks of the previous answer, both
+  shifted by ``_WARM_SHIFT * margin`` into the interior.
+* **Crossover weights.** The proximal weights ``_CROSSOVER`` (1e-4, then 1e-3) instead of 1e-5,
+  tried in turn from the same interior-point answer.
 
 qdldl is imported when the back end is made (it comes with ``osqp``, in the extra
 ``robotarium-agg[baselines]``); if it is missing, an ``ImportError`` names the solver and the
@@ -48,13 +55,18 @@ __all__ = ["LdlInteriorPointBackend", "UpperNormal"]
 
 #: How many times the interior point may run per call (screened, then grown row sets).
 _ROUNDS = 3
-#: Proximal weight and most steps of the crossover. :mod:`.interior_point` uses 1e-5 and 12:
-#: on the dense scene at N = 2000 (calls 4-6 of a trajectory) its crossover wandered off
-#: (multiplier steps of 1e-2 from rows 1e-8 m/s off tight) and stalled at 2e-9 m/s after 12
-#: steps; with 1e-4 every call was certified in 4-6 steps (the factorization is kept while
-#: the active set does not change, so a step then costs one solve).
-_CROSSOVER_DELTA = 1e-4
-_CROSSOVER_STEPS = 20
+#: A warm start is the reference answer's multipliers and slacks plus this times ``margin``
+#: (0.01 m/s at the default margin: 11-13 iterations instead of 19 on the dense scene at
+#: N = 2000; shifts of 0.25 to 3 times the margin measured the same).
+_WARM_SHIFT = 0.5
+#: Proximal weights and most steps of the crossover, tried in turn from the same interior-point
+#: answer until one is certified. :mod:`.interior_point` uses 1e-5 and 12 steps: on the dense
+#: scene at N = 2000 (calls 4-6 of a trajectory) that wandered off (multiplier steps of 1e-2 from
+#: rows 1e-8 m/s off tight) and stalled at 2e-9 m/s; 1e-4 certified every call in 4-6 steps. At
+#: N = 10000 1e-4 flip-flopped between active sets for 20 steps on one call, where 1e-3 (smaller
+#: steps, slower convergence) was certified in 17; 1e-2 stalled at 2e-10 m/s. The
+#: factorization is kept while the active set does not change (a step then costs one solve).
+_CROSSOVER = ((1e-4, 20), (1e-3, 30))
 
 
 def _import_qdldl() -> Any:
@@ -181,8 +193,6 @@ class LdlInteriorPointBackend:
         self.polish_max_iter = polish_max_iter
         self.v_bound = v_bound
         self.delta = delta
-        self.mu_tol = 1e-15
-        self.theta_factor = 0.5
         self.fallbacks = 0  # never incremented: there is no fallback solver
         self._layout: _Layout | None = None
         self._u_prev: FloatArray | None = None
@@ -243,7 +253,7 @@ class LdlInteriorPointBackend:
             lam_warm = self._warm_lam(lay)
         else:
             slack = np.minimum(d - C @ u_nom, d)
-        theta = self.theta_factor * self.margin
+        theta = _WARM_SHIFT * self.margin
         work = keep & (slack <= self.margin)
         self.last_rows = int(np.count_nonzero(work))
         it_ipm = it_x = rounds = 0
@@ -261,7 +271,7 @@ class LdlInteriorPointBackend:
                          np.maximum(slack[rows], 0.0) + theta)
             u_r, lam_r, w_r, it, _ = interior_point(
                 Cr, Cr.T.tocsr(), d[rows], u_nom, None, max_iter=self.max_iter,
-                mu_tol=self.mu_tol, factor=normal.factor, start=start)
+                factor=normal.factor, start=start)
             it_ipm += it
             lam0 = np.zeros(lay.n_rows)
             lam0[rows] = np.maximum(lam_r, 0.0)
@@ -274,20 +284,23 @@ class LdlInteriorPointBackend:
                 continue
             w = np.full(lay.n_rows, np.inf)
             w[rows] = w_r
-            lam_c, u_c, kkt_c, it_c = crossover(C, CT, d, u_nom, lam0, w, tol=self.tol,
-                                                max_iter=_CROSSOVER_STEPS,
-                                                delta=_CROSSOVER_DELTA, spd_solve=self._gram)
-            it_x += it_c
-            if kkt_c < kkt:
-                lam, u, kkt = lam_c, u_c, kkt_c
+            for delta, steps in _CROSSOVER:
+                lam_c, u_c, kkt_c, it_c = crossover(C, CT, d, u_nom, lam0, w, tol=self.tol,
+                                                    max_iter=steps, delta=delta,
+                                                    spd_solve=self._gram)
+                it_x += it_c
+                if kkt_c < kkt:
+                    lam, u, kkt = lam_c, u_c, kkt_c
+                if kkt <= self.tol:
+                    break
             if kkt <= self.tol or rounds >= _ROUNDS:
                 break
-            slack = d - C @ u_c
+            slack = d - C @ u
             grow = outside & (slack <= self.margin)
             if not np.any(grow):
                 break
             work |= grow
-            lam_warm = lam_c
+            lam_warm = lam
         it2, diverged = 0, False
         comp_res = np.array([kkt])
         if kkt > self.tol:  # not certified: projected Newton from there, on every row
