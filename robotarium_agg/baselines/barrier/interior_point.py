@@ -35,6 +35,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
 
 from ...core.validate import FloatArray
 from .components import _Layout, _spd_solve
@@ -197,7 +198,8 @@ def _step(lam: FloatArray, dlam: FloatArray, w: FloatArray, dw: FloatArray, eta:
 def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
               lam: FloatArray, w: FloatArray, *, tol: float, max_iter: int = 12,
               delta: float = 1e-5,
-              spd_solve: Callable[[sp.csr_matrix, float, FloatArray], FloatArray] = _spd_solve
+              spd_solve: Callable[[sp.csr_matrix, float, FloatArray], FloatArray] = _spd_solve,
+              row_solve: Callable[[NDArray[np.int64], float, FloatArray], FloatArray] | None = None
               ) -> tuple[FloatArray, FloatArray, float, int]:
     """From an interior-point answer to the exact one: hold the rows with ``lam > w``, exactly.
 
@@ -212,7 +214,9 @@ def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatAr
     repeats until the KKT (natural) residual ``max_k |min(lam_k, s_k)|`` is at most ``tol``
     (m/s) or after ``max_iter`` solves (measured on the dense scene at N = 2000: one solve, or
     five when ``A`` was inconsistent). ``spd_solve(C_A, delta, rhs)`` solves
-    ``(C_A C_A^T + delta I) x = rhs`` (default: SuperLU, :func:`.components._spd_solve`).
+    ``(C_A C_A^T + delta I) x = rhs`` (default: SuperLU, :func:`.components._spd_solve`);
+    ``row_solve(A, delta, rhs)``, when given, solves the same system from the row indices
+    ``A`` instead (:mod:`.ldl_interior_point`).
     Returns the best ``(lam, u, residual, solves)``.
     """
     lam = np.where(lam > w, lam, 0.0)
@@ -231,7 +235,10 @@ def crossover(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatAr
         if not len(rows):
             break
         lam = lam.copy()
-        lam[rows] += spd_solve(C[rows], delta, -s[rows])
+        if row_solve is None:
+            lam[rows] += spd_solve(C[rows], delta, -s[rows])
+        else:
+            lam[rows] += row_solve(rows, delta, -s[rows])
         neg = lam < 0.0
         lam[neg] = 0.0
         act &= ~neg

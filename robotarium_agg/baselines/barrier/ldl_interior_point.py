@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from ...core.optional import optional_import
 from ...core.validate import FloatArray
@@ -164,6 +165,49 @@ def gram_solver(qdldl: Any) -> Callable[[sp.csr_matrix, float, FloatArray], Floa
     return solve
 
 
+class _WoodburySolve:
+    """``(A, delta, r) -> (C_A C_A^T + delta I)^-1 r`` for the crossover, on the interior
+    point's factorization pattern when the rows ``A`` are all among its rows ``R``.
+
+    By Woodbury, ``(C_A C_A^T + delta I)^-1 r = (r - C_A K^-1 C_A^T r / delta) / delta`` with
+    ``K = I + C_A^T C_A / delta``, which is :class:`UpperNormal`'s matrix of ``C_R`` with
+    ``D = 1 / delta`` on ``A`` and 0 on the rest of ``R``: a numeric re-factorization (the
+    ordering and symbolic analysis of the interior point's iterations) instead of a new Gram
+    matrix, its product and its ordering. Kept while ``A`` and ``delta`` do not change. Rows
+    outside ``R`` (violated rows the screening left out) go to ``gram`` (:func:`gram_solver`).
+    """
+
+    def __init__(self, C: sp.csr_matrix, rows: NDArray[np.int64], normal: UpperNormal,
+                 gram: Callable[[sp.csr_matrix, float, FloatArray], FloatArray]) -> None:
+        self.C, self.normal, self.gram = C, normal, gram
+        self.pos = np.full(C.shape[0], -1, dtype=np.int64)
+        self.pos[rows] = np.arange(len(rows))
+        self.Cr = C[rows]
+        self._key: tuple[NDArray[np.int64], float] | None = None
+        self._solve: Callable[[FloatArray], FloatArray] | None = None
+
+    def __call__(self, A: NDArray[np.int64], delta: float, r: FloatArray) -> FloatArray:
+        loc = self.pos[A]
+        if np.any(loc < 0):
+            return self.gram(self.C[A], delta, r)
+        key = self._key
+        if key is None or key[1] != delta or not np.array_equal(key[0], loc):
+            D = np.zeros(self.Cr.shape[0])
+            D[loc] = 1.0 / delta
+            try:
+                self._solve = self.normal.factor(D)
+            except (RuntimeError, ValueError):  # not factorizable: the Gram matrix instead
+                self._key = None
+                return self.gram(self.C[A], delta, r)
+            self._key = (loc.copy(), delta)
+        assert self._solve is not None  # set with the key
+        full = np.zeros(self.Cr.shape[0])
+        full[loc] = r
+        z = self._solve(self.Cr.T @ full)
+        out = (r - (self.Cr @ z)[loc] / delta) / delta
+        return out if np.all(np.isfinite(out)) else self.gram(self.C[A], delta, r)
+
+
 class LdlInteriorPointBackend:
     """Screened interior point with qdldl, crossover, certificate (see module docstring).
 
@@ -284,10 +328,11 @@ class LdlInteriorPointBackend:
                 continue
             w = np.full(lay.n_rows, np.inf)
             w[rows] = w_r
+            row_solve = _WoodburySolve(C, rows, normal, self._gram)
             for delta, steps in _CROSSOVER:
                 lam_c, u_c, kkt_c, it_c = crossover(C, CT, d, u_nom, lam0, w, tol=self.tol,
                                                     max_iter=steps, delta=delta,
-                                                    spd_solve=self._gram)
+                                                    row_solve=row_solve)
                 it_x += it_c
                 if kkt_c < kkt:
                     lam, u, kkt = lam_c, u_c, kkt_c
