@@ -1,4 +1,4 @@
-"""Tests of the dense-scene barrier solvers: the batch decentralized QPs and the interior-point method.
+"""Tests of the dense-scene barrier solvers: the batch decentralized QPs and the interior-point methods.
 
 Kinds of test, each deliberate:
 
@@ -286,13 +286,10 @@ def test_ldl_rows_left_out_that_turn_active_are_taken_back():
     for u2 in (-u_nom, VMAX * rng.standard_normal(u_nom.shape)):
         u = bar(x, u2)
         _certified(bar)
-        be = bar._backend
-        slack_ok = be.last_rows  # type: ignore[union-attr]
+        assert bar._backend.last_rows > 0  # type: ignore[union-attr]
         u_ref = SparseBarrier(solver="components")(x, u2)
         assert np.max(np.abs(u - u_ref)) <= 1e-8
-        assert slack_ok > 0
-    cp = pytest.importorskip("cvxpy")
-    del cp
+    pytest.importorskip("cvxpy")
     u_cvx = SparseBarrier(solver="cvxpy")(x, u2)
     assert np.max(np.abs(u - u_cvx)) <= 1e-6
 
