@@ -191,6 +191,27 @@ def test_plotting_reads_logs_not_live_objects(tmp_path: Path) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
+def test_fig4_numba_backend_is_the_same_run(tmp_path: Path) -> None:
+    # --backend numba changes the speed only: the same log, step for step (where numba's C
+    # library gives numpy's sin/cos/exp, as checked by numba_path.libm_agrees)
+    pytest.importorskip("numba")
+    from robotarium_agg.sim import numba_path
+    if not numba_path.libm_agrees():
+        pytest.skip("numba's sin/cos/exp differ from numpy's here: runs are compared in ulp")
+    fig4 = _load("fig4_stability")
+    kw = dict(seed=2, progress=False, make_figures=False, overrides=dict(
+        n_agents=60, spawn_r_min=15.0, spawn_r_max=30.0, respawn_r_min=32.0,
+        respawn_r_max=40.0, duration=30.0, perturb_time=20.0, report_times=[30.0],
+        snapshot_times=[0.0, 30.0]))
+    a = fig4.run(out=tmp_path / "numpy", **kw)
+    b = fig4.run(out=tmp_path / "numba", backend="numba", **kw)
+    la, lb = load_log(tmp_path / "numpy" / "log"), load_log(tmp_path / "numba" / "log")
+    np.testing.assert_array_equal(la["poses"], lb["poses"])
+    np.testing.assert_array_equal(la["mode"], lb["mode"])
+    assert {k: v for k, v in a.items() if k != "run"} == {k: v for k, v in b.items()
+                                                          if k != "run"}
+
+
 @pytest.mark.ci_slow
 @pytest.mark.slow
 def test_fig4_full_size(tmp_path: Path) -> None:

@@ -143,8 +143,12 @@ def run_experiment(*, name: str, cfg: Mapping[str, Any], seed: int, out: str | P
                    setup: Callable[[Mapping[str, Any], np.random.Generator], Setup],
                    summarize: Callable[[LoadedLog, dict[str, Any]], dict[str, Any]],
                    figures: Callable[[LoadedLog, Path, dict[str, Any]], list[Path]],
-                   progress: bool | None = None, make_figures: bool = True) -> dict[str, Any]:
+                   progress: bool | None = None, make_figures: bool = True,
+                   backend: str = "numpy") -> dict[str, Any]:
     """Run one experiment into ``out`` and return its metrics.
+
+    ``backend``: the simulator's compute back end (``SwarmSim(backend=...)``: ``"numpy"`` or
+    ``"numba"``, the same records); it changes the speed, not the run.
 
     ``setup(cfg, rng)`` builds the world; ``summarize(log, run_info)`` turns the (possibly
     partial) log into metrics; ``figures(log, out, metrics)`` writes PNGs and returns their paths.
@@ -170,7 +174,7 @@ def run_experiment(*, name: str, cfg: Mapping[str, Any], seed: int, out: str | P
     sim = SwarmSim(st.gains, st.poses, dt=st.dt, obstacles=st.obstacles,
                    enter_ring=st.enter_ring, remove_at_target=st.remove_at_target, log=log,
                    record_every=st.record_every, speed_recovery=st.speed_recovery,
-                   controller=_controller(st))
+                   controller=_controller(st), backend=backend)
     bar = Progress(st.duration, label=name, enabled=progress)
     with log:
         try:
@@ -270,11 +274,12 @@ def experiment_runner(name: str, default_config: Path, defaults: Mapping[str, An
 
     def run(*, config: str | Path | None = default_config, seed: int = 1,
             out: str | Path = Path("out") / name, overrides: Mapping[str, Any] | None = None,
-            progress: bool | None = None, make_figures: bool = True) -> dict[str, Any]:
+            progress: bool | None = None, make_figures: bool = True,
+            backend: str = "numpy") -> dict[str, Any]:
         cfg = load_config(config, defaults, overrides, where=name)
         return run_experiment(name=name, cfg=cfg, seed=seed, out=out, setup=setup,
                               summarize=summarize, figures=figures, progress=progress,
-                              make_figures=make_figures)
+                              make_figures=make_figures, backend=backend)
 
     run.__doc__ = f"Run {name}; ``overrides`` replace config entries (tests use a reduced form)."
     return run
@@ -323,13 +328,16 @@ def cli(name: str, default_config: Path, runner: Callable[..., dict[str, Any]],
                     help=f"output folder (default out/{name})")
         add_options(p, "overwrite")
         p.add_argument("--no-progress", action="store_true", help="same as --quiet")
+        p.add_argument("--backend", choices=("numpy", "numba"), default="numpy",
+                       help="simulator back end (numba: pip install 'robotarium-agg[fast]'; "
+                            "the same run, faster)")
 
     def handle(args: argparse.Namespace) -> int:
         quiet = args.no_progress or getattr(args, "quiet", False)
         with fresh_output(args.out, overwrite=args.overwrite) as stage:
             try:
                 m = runner(config=args.config, seed=args.seed, out=stage,
-                           progress=False if quiet else None)
+                           progress=False if quiet else None, backend=args.backend)
             except KeyboardInterrupt:
                 print(f"\n{name}: interrupted; partial log and metrics.json (complete: false) "
                       f"in {args.out}", file=sys.stderr)
