@@ -51,26 +51,36 @@ _TO_BOUNDARY = 0.995
 _STALL = 1e-8
 
 
+def row_entry_pairs(C: sp.csr_matrix) -> tuple[NDArray[np.int64], NDArray[np.int64],
+                                               NDArray[np.int64], NDArray[np.int64],
+                                               NDArray[np.int64]]:
+    """Every ordered pair of stored entries ``(p, q)`` that share a row of the CSR ``C``: one
+    term each of ``C^T diag(D) C``.  Returns ``(rows_of, p, q, ci, cj)``: the row of each stored
+    entry, the pairs' entry indices and their column indices."""
+    lens = np.diff(C.indptr)
+    rows_of = np.repeat(np.arange(C.shape[0]), lens)
+    parts_p, parts_q = [], []
+    for ln in np.unique(lens):
+        if ln == 0:
+            continue
+        rows = np.flatnonzero(lens == ln)
+        base = C.indptr[rows]
+        a, b = np.meshgrid(np.arange(ln), np.arange(ln), indexing="ij")
+        parts_p.append((base[:, None] + a.ravel()[None, :]).ravel())
+        parts_q.append((base[:, None] + b.ravel()[None, :]).ravel())
+    p = np.concatenate(parts_p) if parts_p else np.zeros(0, dtype=np.int64)
+    q = np.concatenate(parts_q) if parts_q else np.zeros(0, dtype=np.int64)
+    ci, cj = C.indices[p].astype(np.int64), C.indices[q].astype(np.int64)
+    return rows_of, p, q, ci, cj
+
+
 class _NormalPattern:
     """Pattern of ``I + C^T diag(D) C`` for a CSR ``C``: ``values(D)`` gives its CSC data."""
 
     def __init__(self, C: sp.csr_matrix) -> None:
         n = C.shape[1]
-        lens = np.diff(C.indptr)
-        rows_of = np.repeat(np.arange(C.shape[0]), lens)
         # every ordered pair of entries (p, q) of the same row: one term of the product
-        parts_p, parts_q = [], []
-        for ln in np.unique(lens):
-            if ln == 0:
-                continue
-            rows = np.flatnonzero(lens == ln)
-            base = C.indptr[rows]
-            a, b = np.meshgrid(np.arange(ln), np.arange(ln), indexing="ij")
-            parts_p.append((base[:, None] + a.ravel()[None, :]).ravel())
-            parts_q.append((base[:, None] + b.ravel()[None, :]).ravel())
-        p = np.concatenate(parts_p) if parts_p else np.zeros(0, dtype=np.int64)
-        q = np.concatenate(parts_q) if parts_q else np.zeros(0, dtype=np.int64)
-        ci, cj = C.indices[p].astype(np.int64), C.indices[q].astype(np.int64)
+        rows_of, p, q, ci, cj = row_entry_pairs(C)
         diag = np.arange(n, dtype=np.int64)
         key = np.concatenate([ci * n + cj, diag * n + diag])
         uniq, inv = np.unique(key, return_inverse=True)
@@ -94,6 +104,21 @@ class _NormalPattern:
         vals = np.bincount(self.inv, weights=np.concatenate([w, self.ones]), minlength=self.nnz)
         # copies of the index arrays: the caller may drop zeros in place
         return sp.csc_matrix((vals, self.cols.copy(), self.indptr.copy()), shape=(self.n, self.n))
+
+
+def layout_rows(lay: _Layout, data: FloatArray, lower: FloatArray, upper: FloatArray,
+                t0: float) -> tuple[sp.csr_matrix, sp.csr_matrix, FloatArray, RawSolve | None]:
+    """The QP's rows ``C u <= d`` of a layout (C, its transpose, d) and, where a row reads
+    ``0 <= d < 0`` (coincident agents), the infeasible answer to return instead (else None);
+    ``t0``: the call's start (``time.perf_counter()``) for that answer's solve time."""
+    C = lay.matrix(data)
+    CT = C.T.tocsr()
+    d = lay.bounds(lower, upper)
+    bad = None
+    if np.any((np.diff(C.indptr) == 0) & (d < 0)):  # 0 <= d < 0: coincident agents
+        bad = RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
+                       "(coincident agents)", iterations=0, solve_time=time.perf_counter() - t0)
+    return C, CT, d, bad
 
 
 def interior_point(C: sp.csr_matrix, CT: sp.csr_matrix, d: FloatArray, u_nom: FloatArray,
@@ -286,14 +311,10 @@ class InteriorPointBackend:
             lay = _Layout(pattern, lower, upper, False)
             self._layout = lay
             self._normal = None
-        C = lay.matrix(data)
-        CT = C.T.tocsr()
-        d = lay.bounds(lower, upper)
+        C, CT, d, bad = layout_rows(lay, data, lower, upper, t0)
+        if bad is not None:
+            return bad
         u_nom = -q
-        if np.any((np.diff(C.indptr) == 0) & (d < 0)):  # 0 <= d < 0: coincident agents
-            return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
-                            "(coincident agents)", iterations=0,
-                            solve_time=time.perf_counter() - t0)
         # rows the iteration keeps: all but the pair rows implied by the speed rows
         keep = np.flatnonzero(~((lay.src < lay.m) & (d >= 2.0 * self.v_bound)))
         if self._normal is None:

@@ -49,7 +49,7 @@ from ...core.validate import FloatArray
 from .components import _Layout
 from .constraints import Pattern, carry_rows
 from .dual_newton import _DIVERGED, projected_newton
-from .interior_point import crossover, interior_point
+from .interior_point import crossover, interior_point, layout_rows, row_entry_pairs
 from .results import RawSolve
 
 __all__ = ["LdlInteriorPointBackend", "UpperNormal"]
@@ -86,20 +86,7 @@ class UpperNormal:
 
     def __init__(self, C: sp.csr_matrix, qdldl: Any) -> None:
         n = C.shape[1]
-        lens = np.diff(C.indptr)
-        rows_of = np.repeat(np.arange(C.shape[0]), lens)
-        parts_p, parts_q = [], []
-        for ln in np.unique(lens):
-            if ln == 0:
-                continue
-            rows = np.flatnonzero(lens == ln)
-            base = C.indptr[rows]
-            a, b = np.meshgrid(np.arange(ln), np.arange(ln), indexing="ij")
-            parts_p.append((base[:, None] + a.ravel()[None, :]).ravel())
-            parts_q.append((base[:, None] + b.ravel()[None, :]).ravel())
-        p = np.concatenate(parts_p) if parts_p else np.zeros(0, dtype=np.int64)
-        q = np.concatenate(parts_q) if parts_q else np.zeros(0, dtype=np.int64)
-        ci, cj = C.indices[p].astype(np.int64), C.indices[q].astype(np.int64)
+        rows_of, p, q, ci, cj = row_entry_pairs(C)
         up = ci <= cj  # upper triangle: row index <= column index
         p, q, ci, cj = p[up], q[up], ci[up], cj[up]
         diag = np.arange(n, dtype=np.int64)
@@ -280,14 +267,10 @@ class LdlInteriorPointBackend:
         if lay is None or lay.pattern is not pattern:
             lay = _Layout(pattern, lower, upper, False)
             self._layout = lay
-        C = lay.matrix(data)
-        CT = C.T.tocsr()
-        d = lay.bounds(lower, upper)
+        C, CT, d, bad = layout_rows(lay, data, lower, upper, t0)
+        if bad is not None:
+            return bad
         u_nom = -q
-        if np.any((np.diff(C.indptr) == 0) & (d < 0)):  # 0 <= d < 0: coincident agents
-            return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
-                            "(coincident agents)", iterations=0,
-                            solve_time=time.perf_counter() - t0)
         # rows the iteration may keep: all but the pair rows implied by the speed rows
         keep = ~((lay.src < lay.m) & (d >= 2.0 * self.v_bound))
         ref = self._u_prev
