@@ -18,6 +18,7 @@ import sys
 
 import numpy as np
 import pytest
+from sensing_cases import sensing_case  # tests/sensing_cases.py, on sys.path as pytest runs tests/
 
 from robotarium_agg.core import neighbours, sensing
 from robotarium_agg.core.controller import SwarmController
@@ -133,22 +134,6 @@ def test_compiled_cell_list_gives_the_numpy_arrays(nb, layout):
     assert nb.cell_pairs(thin, 1.0) is None
 
 
-def _tie_state(rng, n):
-    """Exact ties: grid offsets along headings at multiples of 45 deg, agents at the target
-    and on the ring (R_th = 5 m), headings at or away from it, coincident agents, signed
-    zeros (as tests/test_neighbours.py)."""
-    xy = np.round(rng.uniform(-12.0, 12.0, (2, n)) * 2) / 2
-    alpha = np.round(rng.uniform(-math.pi, math.pi, n) / (math.pi / 4)) * (math.pi / 4)
-    k = n // 10
-    xy[:, :k] = 0.0
-    xy[0, k:2 * k] = rng.choice([-5.0, 5.0, 0.0], k)
-    xy[1, k:2 * k] = np.where(xy[0, k:2 * k] == 0.0, 5.0, 0.0)
-    xy[:, 2 * k] = xy[:, 2 * k + 1]
-    xy[0, 3 * k:3 * k + 3] = -0.0
-    alpha[3 * k:4 * k] = np.arctan2(-xy[1, 3 * k:4 * k], -xy[0, 3 * k:4 * k])
-    alpha[4 * k:5 * k] = np.arctan2(xy[1, 4 * k:5 * k], xy[0, 4 * k:5 * k])
-    alpha[5 * k] = -0.0
-    return np.vstack([xy, alpha])
 
 
 @pytest.mark.parametrize("band", [None, "cross", "cone"])
@@ -164,16 +149,8 @@ def test_compiled_sensing_equals_the_numpy_path_bit_for_bit(nb, case, band, monk
         monkeypatch.setattr(sensing, "_COS_BAND", 1.0)
     rng = np.random.default_rng(15 if case == "random" else 16)
     for trial in range(6):
-        n = int(rng.integers(200, 3000)) if case == "random" else int(rng.integers(50, 600))
-        if case == "random":
-            p = np.vstack([rng.uniform(-40.0, 40.0, (2, n)), rng.uniform(-math.pi, math.pi, n)])
-        else:
-            p = _tie_state(rng, n)
-        per_agent = bool(trial % 2)
-        model = sensing.SensorModel(
-            d_c=rng.uniform(1.0, 3.0, n) if per_agent else 2.5,
-            delta_c=rng.choice([math.pi / 4, math.pi / 2, math.pi], n) if per_agent else 1.3,
-            R_th=5.0, target=(0.0, 0.0) if trial % 3 else (0.5, -0.5))
+        p, model = sensing_case(rng, case, trial)
+        n = p.shape[1]
         prep = sensing.prepare(model, n)
         sensor = nb.ListedSensor(prep, NeighbourList(prep.d_c_max, 1.0))
         sensor.neighbours.cell_pairs = nb.cell_pairs
