@@ -178,3 +178,21 @@ def test_bind_needs_a_generator() -> None:
         SignFlips(theta_dot=0.1).bind(3, 0)  # type: ignore[arg-type]
     with pytest.raises(OptionError, match="rng"):
         bind_all([DeadRobots(fraction=0.1)], 3, np.random.RandomState(0))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("fault", [SignFlips(theta_dot=0.3, in_cone=0.3, sgn_delta=0.3, in_ring=0.3),
+                                   SignFlips(in_cone=1.0), ConeDetection(false_negative=0.4,
+                                                                         false_positive=0.4)])
+def test_corrupted_records_pass_the_public_constructors_checks(fault: Fault) -> None:
+    """The models build their records without the constructor's checks: every one must pass
+    them (signs in {-1, +1}, sgn delta 0 exactly where the cone is empty, bool bits, (N,))."""
+    rng = np.random.default_rng(7)
+    hook = fault.bind(N, np.random.default_rng(8)).measurement_transform
+    assert hook is not None
+    for k in range(20):
+        out = hook(_meas(rng, p_fov=0.1 + 0.04 * k), 0.05 * k)
+        again = SignMeasurements(sgn_theta_dot=out.sgn_theta_dot, in_fov=out.in_fov,
+                                 sgn_delta=out.sgn_delta, inside_target=out.inside_target)
+        for name in ("sgn_theta_dot", "in_fov", "sgn_delta", "inside_target"):
+            a, b = getattr(out, name), getattr(again, name)
+            assert a.dtype == b.dtype and np.array_equal(a, b) and not a.flags.writeable

@@ -42,6 +42,21 @@ def test_same_seed_same_row_and_faults_change_the_run(fault: str, level: float) 
     assert a["n_alive"] == (8 - round(level * 8) if fault == "dead" else 8)
 
 
+@pytest.mark.parametrize("fault, level, method", [("flip_all", 0.1, "ours_confirmed"),
+                                                  ("pose_position", 0.1, "ours_filtered"),
+                                                  ("latency", 5.0, "ours"),
+                                                  ("dead", 0.1, "paper")])
+def test_neighbour_lists_give_the_per_step_tree_runs_bit_for_bit(fault: str, level: float,
+                                                                 method: str) -> None:
+    """Above 150 agents the study senses from neighbour lists kept across steps (the far and
+    the near sensor each its own); the metrics must be those of a k-d tree per step."""
+    run = RobustnessRun(fault, level, method, 200, 5, duration=8.0)
+    listed, tree = simulate(run), simulate(run, neighbour_skin=None)
+    assert listed.keys() == tree.keys()
+    for k, v in listed.items():
+        assert v == tree[k] or (math.isnan(v) and math.isnan(tree[k])), k
+
+
 def test_level_zero_is_the_no_fault_run() -> None:
     base = simulate(RobustnessRun("none", 0.0, "paper", 6, 1, duration=10.0))
     for f in ("flip_all", "dead", "latency", "speed_spread"):

@@ -145,9 +145,12 @@ class Fault(Protocol):
 
 def _meas(sgn_theta_dot: NDArray[np.int8], in_fov: NDArray[np.bool_], sgn_delta: NDArray[np.int8],
           inside: NDArray[np.bool_]) -> SignMeasurements:
-    return SignMeasurements(sgn_theta_dot=sgn_theta_dot, in_fov=in_fov,
-                            sgn_delta=np.where(in_fov, sgn_delta, 0).astype(np.int8),
-                            inside_target=inside)
+    # valid by construction (the models keep sgn theta_dot and a detection's side in {-1, +1},
+    # and sgn delta is 0 exactly where nothing is in the cone), so the record is built without
+    # the public constructor's checks and copies (tests/test_faults.py validates every model's
+    # output through that constructor)
+    return SignMeasurements._trusted(sgn_theta_dot, in_fov,
+                                     np.where(in_fov, sgn_delta, 0).astype(np.int8), inside)
 
 
 def _random_side(rng: np.random.Generator, n: int) -> NDArray[np.int8]:

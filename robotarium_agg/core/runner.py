@@ -77,6 +77,7 @@ from .sensing import (
     prepare,
     sense_active,
     sense_prepared,
+    with_measurements,
 )
 from .validate import as_poses, positive, positive_int
 
@@ -333,8 +334,9 @@ class SignOnlyPolicy:
     neighbour_skin : float or None
         With the k-d tree method: keep the pairs within ``(1 + neighbour_skin) max(d_c)`` in a
         neighbour list across steps (:class:`~robotarium_agg.core.neighbours.NeighbourList`,
-        bit-identical results); None builds a tree every step (the reference method).  Not
-        used while some agents have left the world.
+        bit-identical results); None builds a tree every step (the reference method).  A
+        controller's near sensor gets a list of its own (its range, the same relative skin).
+        Not used while some agents have left the world.
     sensing_pose_transform : callable, optional
         ``f(poses, t) -> poses`` applied to the sensing's input only (the command pipeline, e.g.
         a safety net, keeps the poses the runner gave).  The runner's ``pose_transform``, by
@@ -401,10 +403,15 @@ class SignOnlyPolicy:
                                                      controller.near_half_angle), self.n)
         # pairs within d_c + skin, reused across steps (bit-identical to a tree per step)
         self.neighbours: NeighbourList | None = None
+        #: the near sensor's own list (its radius, the same relative skin)
+        self.near_neighbours: NeighbourList | None = None
         if neighbour_skin is not None:
             skin = positive(neighbour_skin, "neighbour_skin")
             self.neighbours = NeighbourList(self.prepared.d_c_max,
                                             skin * max(self.prepared.d_c_max, 1e-9))
+            if self.near_prepared is not None:
+                r_near = self.near_prepared.d_c_max
+                self.near_neighbours = NeighbourList(r_near, skin * max(r_near, 1e-9))
         obstacles = as_obstacle_set(obstacles)
         self.obstacles = obstacles if obstacles is not None and len(obstacles) else None
         self.sensing_method = sensing_method
@@ -456,7 +463,7 @@ class SignOnlyPolicy:
         meas = detail.measurements
         if self.measurement_transform is not None:
             meas = _checked(self.measurement_transform(meas, t), "measurement_transform")
-            detail = _with_measurements(detail, meas)
+            detail = with_measurements(detail, meas)
         if (self._fused_law is not None and self.measurement_transform is None
                 and not c.n_removed):
             nominal = self._fused_law.step(meas, t)   # meas straight from the sensing
@@ -468,7 +475,8 @@ class SignOnlyPolicy:
                                        method=self.sensing_method)
             else:
                 near, _ = sense_prepared(seen, self.near_prepared, self.obstacles,
-                                         method=self.sensing_method)
+                                         method=self.sensing_method,
+                                         neighbours=self.near_neighbours)
             near_meas = near.measurements
             if self.near_measurement_transform is not None:
                 near_meas = _checked(self.near_measurement_transform(near_meas, t),
@@ -486,6 +494,3 @@ def _checked(meas: Any, name: str) -> SignMeasurements:
     return meas
 
 
-def _with_measurements(detail: SensingDetail, meas: SignMeasurements) -> SensingDetail:
-    from dataclasses import replace
-    return replace(detail, measurements=meas)

@@ -52,6 +52,7 @@ __all__ = [
     "sense_prepared",
     "sgn",
     "sign_kernel",
+    "with_measurements",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -414,6 +415,21 @@ class _LazyDetail(SensingDetail):
             value = np.hypot(rel[0], rel[1])
         self.__dict__[name] = value
         return value
+
+
+def with_measurements(detail: SensingDetail, meas: SignMeasurements) -> SensingDetail:
+    """``detail`` with its ``measurements`` replaced by ``meas`` (e.g. after a fault model).
+
+    A lazy record stays lazy: its ``bearing``, ``theta`` and ``R`` are not computed by the copy
+    (``dataclasses.replace`` would read, and so compute, every field).
+    """
+    if isinstance(detail, _LazyDetail):
+        new = object.__new__(_LazyDetail)
+        new.__dict__.update(detail.__dict__)
+        new.__dict__["measurements"] = meas
+        return new
+    from dataclasses import replace
+    return replace(detail, measurements=meas)
 
 
 def _radius_bounds(prep: PreparedSensor, neighbours: NeighbourList) -> tuple[FloatArray,

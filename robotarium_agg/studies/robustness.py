@@ -54,7 +54,7 @@ from ..core.faults import FAULTS, NONE, Fault, FaultKind, SpeedSpread, bind_all
 from ..core.gains import TABLE_I_SIMULATION, Gains
 from ..core.runner import Runner, RunnerRecord, SignOnlyPolicy
 from ..core.validate import positive, positive_int
-from ..sim.world import OpenPlaneWorld
+from ..sim.world import NEIGHBOUR_SKIN, OpenPlaneWorld
 from .comparison import ComparisonSpec, _pair_check, initial_poses
 from .sweep import EXECUTORS, _existing_keys, _fmt, execute
 
@@ -144,8 +144,16 @@ class RobustnessRun:
         return (self.fault, _fmt(float(self.level)), self.method, str(self.n), str(self.seed))
 
 
-def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION) -> dict[str, Any]:
-    """Run one :class:`RobustnessRun`; returns its metrics (module docstring)."""
+def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
+             neighbour_skin: float | None = NEIGHBOUR_SKIN) -> dict[str, Any]:
+    """Run one :class:`RobustnessRun`; returns its metrics (module docstring).
+
+    ``neighbour_skin``: above 150 agents the sensing (and a near sensor) take their pairs from
+    neighbour lists with this relative skin, kept across steps
+    (:class:`~robotarium_agg.core.neighbours.NeighbourList`); ``None`` builds a k-d tree per
+    step and per sensor, the method the study's results up to 22 Dec 2026 were computed with.
+    Both give the same metrics bit for bit (``tests/test_robustness.py``).
+    """
     if run.fault != NONE and run.fault not in FAULTS:
         raise OptionError(f"fault: expected one of {[NONE, *FAULTS]}, got {run.fault!r}")
     if run.method not in METHODS:
@@ -176,7 +184,8 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION) -> dict[str,
                            dt)
     policy = SignOnlyPolicy(agent_gains, n, controller=controller, track_min_pair=truth,
                             measurement_transform=hooks.measurement_transform,
-                            near_measurement_transform=near_fault)
+                            near_measurement_transform=near_fault,
+                            neighbour_skin=neighbour_skin)
     runner = Runner(world, policy, n=n, pose_transform=hooks.pose_transform,
                     command_transform=hooks.command_transform)
     radius, d_phi, d_c = gains.d_phi / 2.0, gains.d_phi, gains.d_c

@@ -1,0 +1,70 @@
+"""Cost of one robustness-study run: neighbour lists against a k-d tree per step and sensor.
+
+    python bench/bench_study.py [--sizes 20 200 800] [--repeats 3] [--duration 150]
+
+For each N and method it runs the same :class:`~robotarium_agg.studies.robustness.RobustnessRun`
+(seed 0, 5 % in-cone false negatives, the study's ``--full`` duration) alternately with
+``neighbour_skin=None`` (a k-d tree per step for the far and the near sensor, the method the
+study ran with up to 22 Dec 2026) and the default (neighbour lists kept across steps), so both
+see the same machine load.  It prints the median wall time per run of each, their ratio, and
+whether the two runs' metrics are identical (they must be: every metric, bit for bit).  At
+N = 20 both use the fused all-pairs sensing, so the ratio there is ~1.  The load average is
+printed at the start and the end.  Numbers are printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+
+import numpy as np
+
+from robotarium_agg.studies.robustness import METHODS, RobustnessRun, simulate
+
+
+def load() -> str:
+    a = os.getloadavg()
+    return f"load average {a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f} on {os.cpu_count()} cores"
+
+
+def same(a: dict[str, float], b: dict[str, float]) -> bool:
+    return a.keys() == b.keys() and all(
+        x == b[k] or (isinstance(x, float) and math.isnan(x) and math.isnan(b[k]))
+        for k, x in a.items())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 800])
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--duration", type=float, default=150.0)
+    ap.add_argument("--fault", default="cone_false_negative")
+    ap.add_argument("--level", type=float, default=0.05)
+    a = ap.parse_args(argv)
+    print(f"# start: {load()}; fault {a.fault} {a.level}, seed 0, {a.duration:g} s, "
+          f"{a.repeats} alternating repeats")
+    print(f"{'N':>5} {'method':>15} {'tree s/run':>11} {'lists s/run':>12} {'ratio':>7} "
+          f"{'identical':>9}")
+    for n in a.sizes:
+        for m in a.methods:
+            run = RobustnessRun(a.fault, a.level, m, n, 0, a.duration)
+            times: dict[str, list[float]] = {"tree": [], "lists": []}
+            out: dict[str, dict[str, float]] = {}
+            for _ in range(a.repeats):
+                for name, skin in (("tree", None), ("lists", "default")):
+                    t0 = time.perf_counter()
+                    out[name] = (simulate(run, neighbour_skin=None) if skin is None
+                                 else simulate(run))
+                    times[name].append(time.perf_counter() - t0)
+            t_tree, t_list = (float(np.median(times[k])) for k in ("tree", "lists"))
+            print(f"{n:>5} {m:>15} {t_tree:>11.2f} {t_list:>12.2f} {t_tree / t_list:>6.2f}x "
+                  f"{'yes' if same(out['tree'], out['lists']) else 'NO':>9}", flush=True)
+    print(f"# end: {load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
