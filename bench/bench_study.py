@@ -1,14 +1,16 @@
-"""Cost of one robustness-study run: neighbour lists against a k-d tree per step and sensor.
+"""Cost of one robustness-study run: neighbour lists (numpy, numba) against a tree per step.
 
     python bench/bench_study.py [--sizes 20 200 800] [--repeats 3] [--duration 150]
 
 For each N and method it runs the same :class:`~robotarium_agg.studies.robustness.RobustnessRun`
 (seed 0, 5 % in-cone false negatives, the study's ``--full`` duration) alternately with
 ``neighbour_skin=None`` (a k-d tree per step for the far and the near sensor, the method the
-study ran with up to 22 Dec 2026) and the default (neighbour lists kept across steps), so both
-see the same machine load.  It prints the median wall time per run of each, their ratio, and
-whether the two runs' metrics are identical (they must be: every metric, bit for bit).  At
-N = 20 both use the fused all-pairs sensing, so the ratio there is ~1.  The load average is
+study ran with up to 22 Dec 2026), the default (neighbour lists kept across steps) and, with
+numba installed, ``backend="numba"`` (the lists' build, both listed sensors and the integrator
+compiled), so all see the same machine load.  It prints the median wall time per run of each,
+the ratios to the tree, and whether the runs' metrics are identical to the tree's (they must
+be: every metric, bit for bit; for numba where its libm agrees with numpy's).  At N = 20 all
+use the fused all-pairs sensing, so the ratios there are ~1.  The load average is
 printed at the start and the end.  Numbers are printed, never asserted.
 """
 
@@ -18,6 +20,7 @@ import argparse
 import math
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -46,22 +49,33 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     print(f"# start: {load()}; fault {a.fault} {a.level}, seed 0, {a.duration:g} s, "
           f"{a.repeats} alternating repeats")
-    print(f"{'N':>5} {'method':>15} {'tree s/run':>11} {'lists s/run':>12} {'ratio':>7} "
-          f"{'identical':>9}")
+    try:
+        from robotarium_agg.sim import numba_path
+        numba_path.warm_up()
+        kinds = ["tree", "lists", "numba"]
+    except ImportError:
+        kinds = ["tree", "lists"]
+    print(f"{'N':>5} {'method':>15} " + " ".join(f"{k + ' s/run':>12}" for k in kinds)
+          + " " + " ".join(f"{'tree/' + k:>11}" for k in kinds[1:]) + f" {'identical':>9}")
     for n in a.sizes:
         for m in a.methods:
             run = RobustnessRun(a.fault, a.level, m, n, 0, a.duration)
-            times: dict[str, list[float]] = {"tree": [], "lists": []}
+            times: dict[str, list[float]] = {k: [] for k in kinds}
             out: dict[str, dict[str, float]] = {}
             for _ in range(a.repeats):
-                for name, skin in (("tree", None), ("lists", "default")):
+                for k in kinds:
                     t0 = time.perf_counter()
-                    out[name] = (simulate(run, neighbour_skin=None) if skin is None
-                                 else simulate(run))
-                    times[name].append(time.perf_counter() - t0)
-            t_tree, t_list = (float(np.median(times[k])) for k in ("tree", "lists"))
-            print(f"{n:>5} {m:>15} {t_tree:>11.2f} {t_list:>12.2f} {t_tree / t_list:>6.2f}x "
-                  f"{'yes' if same(out['tree'], out['lists']) else 'NO':>9}", flush=True)
+                    if k == "tree":
+                        out[k] = simulate(run, neighbour_skin=None)
+                    else:
+                        out[k] = simulate(replace(run, backend="numba" if k == "numba"
+                                                  else "numpy"))
+                    times[k].append(time.perf_counter() - t0)
+            med = {k: float(np.median(v)) for k, v in times.items()}
+            ident = all(same(out["tree"], out[k]) for k in kinds[1:])
+            print(f"{n:>5} {m:>15} " + " ".join(f"{med[k]:>12.2f}" for k in kinds) + " "
+                  + " ".join(f"{med['tree'] / med[k]:>10.2f}x" for k in kinds[1:])
+                  + f" {'yes' if ident else 'NO':>9}", flush=True)
     print(f"# end: {load()}")
     return 0
 

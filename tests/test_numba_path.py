@@ -262,7 +262,8 @@ def test_one_compiled_step_from_the_same_state_matches(nb, state):
     poses = _states()[state]
     a = SwarmSim(G, poses, sensing_method="kdtree")
     b = SwarmSim(G, poses, sensing_method="kdtree", backend="numba")
-    assert b.compiled == {"neighbours": True, "sensing": True, "law": True, "world": True}
+    assert b.compiled == {"neighbours": True, "sensing": True, "near_sensing": False, "law": True,
+                          "world": True}
     for _ in range(30):
         ra, rb = a.step(), b.step()
         _details_equal(rb.detail, ra.detail, state)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -55,6 +56,31 @@ def test_neighbour_lists_give_the_per_step_tree_runs_bit_for_bit(fault: str, lev
     assert listed.keys() == tree.keys()
     for k, v in listed.items():
         assert v == tree[k] or (math.isnan(v) and math.isnan(tree[k])), k
+
+
+@pytest.mark.parametrize("fault, level, method", [("flip_all", 0.1, "ours_confirmed"),
+                                                  ("pose_position", 0.1, "ours_filtered"),
+                                                  ("none", 0.0, "paper")])
+def test_numba_back_end_gives_the_numpy_rows(fault: str, level: float, method: str) -> None:
+    """Compiled list builds, far and near listed sensors and integrator: the same metrics."""
+    pytest.importorskip("numba")
+    from robotarium_agg.sim import numba_path
+
+    if not numba_path.libm_agrees():
+        pytest.skip("numba's sin/cos differ from numpy's on this machine (see "
+                    "tests/test_numba_path.py): rows are not compared bit for bit")
+    run = RobustnessRun(fault, level, method, 200, 6, duration=8.0)
+    compiled, plain = simulate(replace(run, backend="numba")), simulate(run)
+    assert compiled.keys() == plain.keys()
+    for k, v in compiled.items():
+        assert v == plain[k] or (math.isnan(v) and math.isnan(plain[k])), k
+
+
+def test_unknown_backend_refused_by_name() -> None:
+    with pytest.raises(OptionError, match="backend"):
+        simulate(RobustnessRun("none", 0.0, "paper", 8, 0, 1.0, backend="gpu"))
+    with pytest.raises(OptionError, match="backend"):
+        RobustnessConfig(("flip_all",), ("paper",), (8,), (0,), 1.0, backend="gpu")
 
 
 def test_level_zero_is_the_no_fault_run() -> None:

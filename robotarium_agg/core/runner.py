@@ -436,6 +436,8 @@ class SignOnlyPolicy:
         #: min_pair) -> (detail, min_pair)``, the same records), e.g. the simulator's
         #: compiled one (``robotarium_agg.sim.numba_path.ListedSensor``)
         self.listed_sensor: Any = None
+        #: the same for the near sensor (its own list, :attr:`near_neighbours`)
+        self.near_listed_sensor: Any = None
 
     def decide(self, poses: FloatArray, t: float) -> SignOnlyDecision:
         """Sense, (remove), decide, (pipeline) at time ``t`` [s]; ``poses`` (3, N) float64."""
@@ -473,6 +475,8 @@ class SignOnlyPolicy:
             if self._removable and c.n_removed:
                 near, _ = sense_active(seen, self.near_prepared, ~c.removed, self.obstacles,
                                        method=self.sensing_method)
+            elif self.near_listed_sensor is not None:
+                near, _ = self.near_listed_sensor.sense(seen, False)
             else:
                 near, _ = sense_prepared(seen, self.near_prepared, self.obstacles,
                                          method=self.sensing_method,

@@ -738,19 +738,26 @@ def integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float) -> Flo
 
 def install(policy: Any, world: Any) -> dict[str, bool]:
     """Plug the compiled pieces into a simulator's policy and world where they apply; returns
-    which were installed (``neighbours``, ``sensing``, ``law``, ``world``)."""
+    which were installed (``neighbours``, ``sensing``, ``near_sensing``, ``law``, ``world``;
+    ``near_sensing``: the near sensor of a controller that has one, on its own list)."""
     require_numba()
-    done = {"neighbours": False, "sensing": False, "law": False, "world": False}
+    done = {"neighbours": False, "sensing": False, "near_sensing": False, "law": False,
+            "world": False}
     nb = policy.neighbours
-    if nb is not None:
-        nb.cell_pairs = cell_pairs
-        done["neighbours"] = True
+    near_nb = getattr(policy, "near_neighbours", None)
+    for lst in (nb, near_nb):
+        if lst is not None:
+            lst.cell_pairs = cell_pairs
+            done["neighbours"] = True
     listed = (policy.sensing_method == "kdtree"
               or (policy.sensing_method == "auto" and policy.n > 150))
     headings = _Headings(policy.n)
     if nb is not None and listed and policy.obstacles is None and policy.fast:
         policy.listed_sensor = ListedSensor(policy.prepared, nb, headings)
         done["sensing"] = True
+        if near_nb is not None and policy.near_prepared is not None:
+            policy.near_listed_sensor = ListedSensor(policy.near_prepared, near_nb, headings)
+            done["near_sensing"] = True
     if policy._fused_law is not None:
         policy._fused_law = Law(policy.controller)
         done["law"] = True

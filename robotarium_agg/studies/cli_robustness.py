@@ -43,6 +43,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="only these of each fault's levels (a bounded subset, e.g. at N = 800)")
     p.add_argument("--methods", nargs="+", default=None, choices=METHOD_NAMES,
                    help="only these methods (default: all)")
+    p.add_argument("--backend", choices=("numpy", "numba"), default="numpy",
+                   help="simulator back end (numba: the [fast] extra; the same rows)")
     p.add_argument("--report-only", action="store_true",
                    help="only redraw the table and figures from results.csv")
     return p
@@ -63,6 +65,8 @@ def main(args: argparse.Namespace) -> int:
         over["methods"] = tuple(args.methods)
     if args.levels:
         over["only_levels"] = tuple(args.levels)
+    if args.backend != "numpy":
+        over["backend"] = args.backend
     if over:
         cfg = RobustnessConfig(**{**cfg.__dict__, **over})
     out = Path(args.out)

@@ -87,6 +87,8 @@ COLUMNS: tuple[str, ...] = (
 KEY: tuple[str, ...] = ("fault", "level", "method", "n", "seed")
 #: Second stream of a seed: the fault draws (the first, ``default_rng(seed)``, places the agents).
 FAULT_STREAM = 13
+#: simulator back ends of :func:`simulate`
+BACKENDS: tuple[str, ...] = ("numpy", "numba")
 
 
 
@@ -138,6 +140,8 @@ class RobustnessRun:
     duration: float
     dt: float = 0.05
     record_every: int = 10
+    #: simulator back end, ``"numpy"`` or ``"numba"`` (not part of the key: the same run)
+    backend: str = "numpy"
 
     @property
     def key(self) -> tuple[str, str, str, str, str]:
@@ -152,12 +156,20 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
     neighbour lists with this relative skin, kept across steps
     (:class:`~robotarium_agg.core.neighbours.NeighbourList`); ``None`` builds a k-d tree per
     step and per sensor, the method the study's results up to 22 Dec 2026 were computed with.
-    Both give the same metrics bit for bit (``tests/test_robustness.py``).
+    Both give the same metrics bit for bit (``tests/test_robustness_study.py``).
+
+    ``run.backend = "numba"`` compiles the neighbour lists' build, both listed sensors and the
+    integrator (:func:`robotarium_agg.sim.numba_path.install`, the ``[fast]`` extra); the
+    metrics are those of ``"numpy"`` bit for bit where numba's ``sin``/``cos`` agree with
+    numpy's (:func:`~robotarium_agg.sim.numba_path.libm_agrees`; tested), as for
+    :class:`~robotarium_agg.sim.world.SwarmSim`.
     """
     if run.fault != NONE and run.fault not in FAULTS:
         raise OptionError(f"fault: expected one of {[NONE, *FAULTS]}, got {run.fault!r}")
     if run.method not in METHODS:
         raise OptionError(f"method: expected one of {list(METHODS)}, got {run.method!r}")
+    if run.backend not in BACKENDS:
+        raise OptionError(f"backend: expected one of {list(BACKENDS)}, got {run.backend!r}")
     n = positive_int(run.n, "n", minimum=2)
     dt = positive(run.dt, "dt")
     steps = round(positive(run.duration, "duration") / dt)
@@ -186,6 +198,9 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
                             measurement_transform=hooks.measurement_transform,
                             near_measurement_transform=near_fault,
                             neighbour_skin=neighbour_skin)
+    if run.backend == "numba":
+        from ..sim import numba_path
+        numba_path.install(policy, world)
     runner = Runner(world, policy, n=n, pose_transform=hooks.pose_transform,
                     command_transform=hooks.command_transform)
     radius, d_phi, d_c = gains.d_phi / 2.0, gains.d_phi, gains.d_c
@@ -251,6 +266,8 @@ class RobustnessConfig:
     quick: bool = False
     #: run only these levels of each fault kind (those of its ``levels`` or ``quick`` it has)
     only_levels: tuple[float, ...] | None = None
+    #: simulator back end of every run (:class:`RobustnessRun`)
+    backend: str = "numpy"
 
     def __post_init__(self) -> None:
         for f in self.faults:
@@ -262,6 +279,8 @@ class RobustnessConfig:
         for n in self.sizes:
             positive_int(n, "sizes", minimum=2)
         positive(self.duration, "duration")
+        if self.backend not in BACKENDS:
+            raise OptionError(f"backend: expected one of {list(BACKENDS)}, got {self.backend!r}")
 
     def levels(self, fault: str) -> tuple[float, ...]:
         k = FAULTS[fault]
@@ -287,9 +306,11 @@ def expand(config: RobustnessConfig) -> list[RobustnessRun]:
     for seed in config.seeds:
         for n in config.sizes:
             for m in config.methods:
-                out.append(RobustnessRun(NONE, 0.0, m, n, seed, config.duration))
+                out.append(RobustnessRun(NONE, 0.0, m, n, seed, config.duration,
+                                         backend=config.backend))
                 for f in config.faults:
-                    out.extend(RobustnessRun(f, lv, m, n, seed, config.duration)
+                    out.extend(RobustnessRun(f, lv, m, n, seed, config.duration,
+                                             backend=config.backend)
                                for lv in config.levels(f))
     return out
 
