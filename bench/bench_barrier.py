@@ -21,7 +21,10 @@ solvers on the same QP with rps re-run with cvxopt's tolerances tightened to 1e-
 
 Each cell gives the median per call and, after ``/``, the interquartile range (ms) over the
 calls (39 warm, 40 cold by default); ratios are of medians, measured in the same run.
-``dense_active_set`` is the exact solver for swarms of this size (certified by its KKT residual).
+``dense_active_set`` is the exact solver for swarms of this size (certified by its KKT residual);
+``dense_active_set+numba`` is the same with ``backend="numba"`` (its iteration compiled,
+:mod:`robotarium_agg.baselines.barrier.dense_kernel`; numba's compilation, or loading from its
+cache, happens before any timing), shown when numba is installed.
 
 A last table runs the dense mutual-approach scene
 (:func:`~robotarium_agg.baselines.barrier.dense_partner_scene`, robots on a 0.2 m grid each
@@ -106,10 +109,11 @@ def time_calls(make: Callable[[], Fn], xs: list[np.ndarray], us: list[np.ndarray
 
 def ours(solver: str, same_qp: bool) -> Callable[[], Fn]:
     speed = "none" if same_qp else "octagon"
+    name, _, backend = solver.partition("+")
 
     def make() -> Fn:
-        return SparseBarrier(safety_radius=R, barrier_gain=GAMMA, v_max=VMAX, solver=solver,
-                             speed_limit=speed)
+        return SparseBarrier(safety_radius=R, barrier_gain=GAMMA, v_max=VMAX, solver=name,
+                             speed_limit=speed, backend=backend or "numpy")
 
     return make
 
@@ -173,13 +177,22 @@ def rps_table(sizes: list[int], calls: int) -> None:
     head = (f"{'N':>4} {'QP':>7} {'solver':>16} {'warm':>14} {'cold':>14} {'rps':>14} "
             f"{'rps/warm':>8} {'rps/cold':>8} {'max|u-u_rps|':>12}")
     print(head + "\n" + "-" * len(head))
+    solvers = list(SOLVERS)
+    try:
+        from robotarium_agg.baselines.barrier.dense_kernel import kernels
+        kernels()
+        SparseBarrier(solver="dense_active_set", backend="numba")(grid_scene(4),
+                                                                  np.zeros((2, 4)))
+        solvers.append("dense_active_set+numba")
+    except ImportError:
+        print("# numba is not installed: no dense_active_set+numba rows")
     for n in sizes:
         xs, us = trajectory(n, calls)
         rps_ms, _ = time_calls(make_rps, xs, us, fresh=False)
         _, tight_out = time_calls(make_tight, xs, us, fresh=False)
         rps_med = float(np.median(rps_ms))
         for same_qp in (True, False):
-            for solver in SOLVERS:
+            for solver in solvers:
                 warm, outs = time_calls(ours(solver, same_qp), xs, us, fresh=False)
                 cold, _ = time_calls(ours(solver, same_qp), xs, us, fresh=True)
                 diff = "-"

@@ -44,7 +44,7 @@ from .interior_point import InteriorPointBackend
 from .ldl_interior_point import LdlInteriorPointBackend
 from .osqp_solver import OsqpBackend
 from .pairs import IntArray, all_pairs, candidate_pairs
-from .params import PAIR_MODES, POLICIES, SOLVERS, BarrierParams, choice
+from .params import BACKENDS, PAIR_MODES, POLICIES, SOLVERS, BarrierParams, choice
 from .results import BarrierCounters, BarrierResult
 
 __all__ = ["SparseBarrier"]
@@ -193,6 +193,11 @@ class SparseBarrier:
     newton_max_iter : int
         ``solver="components"`` / ``"decentralized"``: Newton iterations (factorizations) per
         call before the solve counts as ``"inaccurate"`` (default 200).
+    backend : {"numpy", "numba"}
+        ``"numba"`` (``solver="dense_active_set"`` only; the extra ``robotarium-agg[fast]``):
+        the active-set iteration compiled (:mod:`.dense_kernel`), one call per QP. The same
+        method and certificate; the floats differ from ``"numpy"`` within it. Without numba:
+        :class:`~robotarium_agg.core.errors.BackendUnavailableError`.
 
     Attributes
     ----------
@@ -218,7 +223,7 @@ class SparseBarrier:
                  eps_rel: float = 1e-4, max_iter: int = 4000, polish: bool = False,
                  cvxpy_solver: str = "CLARABEL", cvxpy_tol: float | None = None,
                  active_set_tol: float = 1e-10, active_set_max_iter: int = 12,
-                 newton_max_iter: int = 200) -> None:
+                 newton_max_iter: int = 200, backend: str = "numpy") -> None:
         self.params = BarrierParams(safety_radius=safety_radius, barrier_gain=barrier_gain,
                                     v_max=v_max, speed_limit=speed_limit, boundary=boundary,
                                     boundary_gain=boundary_gain)
@@ -244,6 +249,10 @@ class SparseBarrier:
         self.active_set_tol = positive(active_set_tol, "active_set_tol")
         self.active_set_max_iter = positive_int(active_set_max_iter, "active_set_max_iter")
         self.newton_max_iter = positive_int(newton_max_iter, "newton_max_iter")
+        self.backend = choice(backend, "backend", BACKENDS)
+        if self.backend == "numba" and self.solver != "dense_active_set":
+            raise OptionError(f"backend: 'numba' is available for solver='dense_active_set' "
+                              f"only, got solver={self.solver!r}")
         self._backend: (OsqpBackend | ActiveSetBackend | CvxpyBackend | ComponentNewtonBackend
                         | DecentralizedBackend | InteriorPointBackend | DenseActiveSetBackend
                         | LdlInteriorPointBackend)
@@ -252,7 +261,8 @@ class SparseBarrier:
                                                   v_bound=self.params.speed_bound,
                                                   tol=self.active_set_tol,
                                                   max_iter=self.active_set_max_iter,
-                                                  newton_max_iter=self.newton_max_iter)
+                                                  newton_max_iter=self.newton_max_iter,
+                                                  compiled=self.backend == "numba")
         elif self.solver == "interior_point":
             self._backend = InteriorPointBackend(tol=self.active_set_tol,
                                                  polish_max_iter=self.newton_max_iter,

@@ -45,6 +45,12 @@ __all__ = ["DenseActiveSetBackend", "PaddedRows", "layout_for"]
 
 #: Multipliers beyond this (m/s; they are velocities) mean a dependent working set.
 _BLOWUP = 1e3
+#: The compiled iteration (``compiled=True``) may take this many times ``max_iter`` solves
+#: before the interior point takes over: they cost microseconds, and a cold call starts from
+#: the empty set. Measured on rps's scene along 31 calls (``bench/bench_barrier.py``'s
+#: trajectory), cold: at N = 100, 7-15 solves, where 12 handed 18 of 31 calls to the
+#: interior point; at N = 200, 6-25.
+_COMPILED_ITER = 4
 
 
 class PaddedRows:
@@ -168,10 +174,14 @@ class DenseActiveSetBackend:
         Polish iterations of the interior-point method that takes over (:mod:`.interior_point`).
     delta : float
         Regularisation of ``C_S C_S^T`` (rank-deficient sets).
+    compiled : bool
+        Run the iteration compiled (:mod:`.dense_kernel`, numba): the same method, certified
+        alike, not bit-identical; a cold call starts from the empty working set, and up to
+        ``4 max_iter`` solves are taken before the interior point.
     """
 
     def __init__(self, *, G: FloatArray, c: float, v_bound: float, tol: float, max_iter: int,
-                 newton_max_iter: int, delta: float = 1e-11) -> None:
+                 newton_max_iter: int, delta: float = 1e-11, compiled: bool = False) -> None:
         self._G, self._c = G, c
         self._ipm = InteriorPointBackend(tol=tol, polish_max_iter=newton_max_iter,
                                          v_bound=v_bound)
@@ -180,6 +190,10 @@ class DenseActiveSetBackend:
         self.max_iter = max_iter
         self.newton_max_iter = newton_max_iter
         self.delta = delta
+        self.compiled = compiled
+        if compiled:  # fail now, with the extra's name, not at the first call
+            from .dense_kernel import kernels
+            kernels()
         self.fallbacks = 0  # the interior point is part of the method: see last_ipm
         self._sign: NDArray[np.bool_] | None = None  # working set of the last call
         self._sign_pattern: Pattern | None = None
@@ -207,25 +221,12 @@ class DenseActiveSetBackend:
         pairs = carry_rows(old, pattern, full)[: rows.m]
         return np.flatnonzero(np.concatenate([pairs, sign[m_old:]]))
 
-    def solve(self, pattern: Pattern, g: FloatArray, b: FloatArray, lo: FloatArray | None,
-              hi: FloatArray | None, u_nom: FloatArray, rebuilt: bool) -> RawSolve:
-        """Solve the QP; arguments as :meth:`.CvxpyBackend.solve` (``u_nom`` (2, N), m/s)."""
-        t0 = time.perf_counter()
-        rows = layout_for(pattern, self._G)
-        na = pattern.n_agents
-        V, d = rows.rows(g, b, self._c, lo, hi)
-        if np.any(~V.any(axis=(1, 2)) & (d < 0)):  # 0 <= d < 0: coincident agents
-            return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
-                            "(coincident agents)", iterations=0,
-                            solve_time=time.perf_counter() - t0)
-        S = self._warm_set(pattern, rows)
-        if S is None:  # cold: the rows active in the decentralized form (independent per agent)
-            ax, ay, dd, src = self._dec.rows_and_sources(pattern, g, b, lo, hi)
-            _, lam_d, _, _, _ = solve_agent_qps(ax, ay, dd, u_nom.T)
-            S = np.unique(src[(lam_d > 0.0) & (src >= 0)])
+    def _iterate(self, rows: PaddedRows, V: FloatArray, d: FloatArray, un: FloatArray,
+                 S: NDArray[np.int64]) -> tuple[FloatArray, FloatArray, FloatArray, float, int]:
+        """The active-set iteration (module docstring) from the working set ``S``, in numpy;
+        returns ``(lam, s, u, kkt, iterations)`` (``u`` (N + 1, 2), ``s`` the slacks)."""
         tol = self.tol
-        un = np.zeros((na + 1, 2))
-        un[:na] = u_nom.T
+        na = rows.n_agents
         lam = np.zeros(rows.n_rows)
         u = un
         kkt = np.inf
@@ -260,6 +261,40 @@ class DenseActiveSetBackend:
             if np.array_equal(np.flatnonzero(new), S):
                 break  # settled but not certified (inconsistent or degenerate set)
             S = np.flatnonzero(new)
+        return lam, s, u, kkt, it
+
+    def solve(self, pattern: Pattern, g: FloatArray, b: FloatArray, lo: FloatArray | None,
+              hi: FloatArray | None, u_nom: FloatArray, rebuilt: bool) -> RawSolve:
+        """Solve the QP; arguments as :meth:`.CvxpyBackend.solve` (``u_nom`` (2, N), m/s)."""
+        t0 = time.perf_counter()
+        rows = layout_for(pattern, self._G)
+        na = pattern.n_agents
+        V, d = rows.rows(g, b, self._c, lo, hi)
+        if np.any(~V.any(axis=(1, 2)) & (d < 0)):  # 0 <= d < 0: coincident agents
+            return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
+                            "(coincident agents)", iterations=0,
+                            solve_time=time.perf_counter() - t0)
+        S = self._warm_set(pattern, rows)
+        if S is None and self.compiled:
+            # cold, compiled: from the empty set (its iterations cost microseconds; the
+            # decentralized start below costs about a millisecond of numpy calls)
+            S = np.zeros(0, dtype=np.int64)
+        if S is None:  # cold: the rows active in the decentralized form (independent per agent)
+            ax, ay, dd, src = self._dec.rows_and_sources(pattern, g, b, lo, hi)
+            _, lam_d, _, _, _ = solve_agent_qps(ax, ay, dd, u_nom.T)
+            S = np.unique(src[(lam_d > 0.0) & (src >= 0)])
+        tol = self.tol
+        un = np.zeros((na + 1, 2))
+        un[:na] = u_nom.T
+        if self.compiled:
+            from . import dense_kernel
+            start = np.zeros(rows.n_rows, dtype=bool)
+            start[S] = True
+            lam, s, u, kkt, it = dense_kernel.active_set(
+                rows.agents, V, d, un, start, tol=tol, delta=self.delta,
+                max_iter=_COMPILED_ITER * self.max_iter, blowup=_BLOWUP)
+        else:
+            lam, s, u, kkt, it = self._iterate(rows, V, d, un, S)
         u_flat = u[:na].ravel()
         self.last_ipm = kkt > tol
         if self.last_ipm:  # the interior-point method finishes (it cannot cycle)

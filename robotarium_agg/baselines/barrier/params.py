@@ -10,6 +10,7 @@ from ...core.validate import as_float_array, positive
 from .pairs import pair_radius
 
 __all__ = [
+    "BACKENDS",
     "PAIR_MODES",
     "POLICIES",
     "RPS_WALL_GAIN_FACTOR",
@@ -28,6 +29,8 @@ POLICIES = ("scale_nominal", "zero", "last_good", "raise")
 #: QP back ends.
 SOLVERS = ("osqp", "active_set", "cvxpy", "components", "decentralized", "interior_point",
            "dense_active_set", "ldl_interior_point")
+#: Compute back ends of ``solver="dense_active_set"`` (``"numba"``: :mod:`.dense_kernel`).
+BACKENDS = ("numpy", "numba")
 #: Pair selection: only pairs that can be active (``"sparse"``) or every pair (``"all"``, as rps).
 PAIR_MODES = ("sparse", "all")
 #: rps v1 and v2 use a wall gain of 0.4 * barrier_gain (v1 rps/utilities/barrier_certificates.py L141-160).
