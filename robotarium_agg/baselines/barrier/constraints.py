@@ -68,21 +68,29 @@ def pair_rows(x: FloatArray, pairs: IntArray, safety_radius: float,
         Right-hand sides in m/s.
     """
     i, j = pairs[:, 0], pairs[:, 1]
-    e = (x[:, i] - x[:, j]).T
-    d2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+    # one-dimensional gathers (x[:, i] on the (2, N) array costs about twice as much)
+    x0, x1 = x[0], x[1]
+    e0 = x0.take(i) - x0.take(j)
+    e1 = x1.take(i) - x1.take(j)
+    d2 = e0 * e0 + e1 * e1
     d = np.sqrt(d2)
     rhs = barrier_gain * (d2 - safety_radius * safety_radius) ** 3
     pos = d > 0.0
     inv = np.divide(1.0, d, out=np.zeros_like(d), where=pos)
-    g = e * inv[:, None]
+    g = np.empty((len(d), 2))
+    np.multiply(e0, inv, out=g[:, 0])
+    np.multiply(e1, inv, out=g[:, 1])
     b = np.where(pos, 0.5 * rhs * inv, rhs)
     return g, b
 
 
 def pair_lhs(g: FloatArray, pairs: IntArray, u: FloatArray) -> FloatArray:
     """Left sides ``-g_k^T (u_i - u_j)`` of the pair rows, in m/s, shape (M,)."""
-    du = u[:, pairs[:, 0]] - u[:, pairs[:, 1]]
-    return -(g[:, 0] * du[0] + g[:, 1] * du[1])
+    i, j = pairs[:, 0], pairs[:, 1]
+    u0, u1 = u[0], u[1]
+    du0 = u0.take(i) - u0.take(j)
+    du1 = u1.take(i) - u1.take(j)
+    return -(g[:, 0] * du0 + g[:, 1] * du1)
 
 
 def speed_rows(v_max: float, speed_limit: str) -> tuple[FloatArray, float]:
