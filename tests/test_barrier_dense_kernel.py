@@ -84,7 +84,7 @@ def test_compiled_is_deterministic() -> None:
     np.testing.assert_array_equal(a, b)
 
 
-def test_lu_solve_against_numpy_and_on_singular_systems() -> None:
+def test_lu_and_cholesky_solves_against_numpy_and_on_singular_systems() -> None:
     rng = np.random.default_rng(0)
     k = dense_kernel.kernels()
     for size in (1, 2, 7, 40):
@@ -93,6 +93,17 @@ def test_lu_solve_against_numpy_and_on_singular_systems() -> None:
         x, ok = k.lu_solve(a.copy(), b)
         assert ok
         np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-12, atol=1e-12)
+    for size in (1, 3, 40):
+        m = rng.normal(size=(size, size))
+        a = m @ m.T + 1e-3 * np.eye(size)
+        b = rng.normal(size=size)
+        x, ok = k.cholesky_solve(a.copy(), b)
+        assert ok
+        np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-9, atol=1e-9)
+    x, ok = k.cholesky_solve(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2))  # PSD, singular
+    assert not ok
+    x, ok = k.cholesky_solve(np.array([[1.0, 0.0], [0.0, -1.0]]), np.ones(2))  # indefinite
+    assert not ok
     x, ok = k.lu_solve(np.zeros((3, 3)), np.ones(3))
     assert not ok
     x, ok = k.lu_solve(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2))  # rank 1: zero pivot
@@ -116,3 +127,16 @@ def test_missing_numba_is_a_typed_error(monkeypatch) -> None:  # type: ignore[no
     monkeypatch.setattr(dense_kernel, "_compiled", None)
     with pytest.raises(BackendUnavailableError, match="numba"):
         SparseBarrier(solver="dense_active_set", backend="numba")
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_coincident_agents_are_infeasible_for_both_back_ends(backend: str) -> None:
+    from robotarium_agg.core.errors import BarrierWarning
+
+    x = _grid(12, seed=1)
+    x[:, 5] = x[:, 4]  # rps's row 0 <= -gamma r^6: no velocity satisfies it
+    u_nom = straight_line_velocity(x, np.zeros(2), v_max=VMAX)
+    bar = SparseBarrier(solver="dense_active_set", backend=backend)
+    with pytest.warns(BarrierWarning, match="infeasible"):
+        bar(x, u_nom)
+    assert bar.last_result is not None and bar.last_result.status == "infeasible"

@@ -270,7 +270,10 @@ class DenseActiveSetBackend:
         rows = layout_for(pattern, self._G)
         na = pattern.n_agents
         V, d = rows.rows(g, b, self._c, lo, hi)
-        if np.any(~V.any(axis=(1, 2)) & (d < 0)):  # 0 <= d < 0: coincident agents
+        # a zero row with d < 0 (0 <= d < 0): coincident agents; only a pair row can be zero
+        # (the speed and wall rows have fixed non-zero normals), so g tells it (M x 2, not
+        # the R x 2 x 2 of V)
+        if np.any(~g.any(axis=1) & (b < 0)):
             return RawSolve(u=None, status="infeasible", solver_status="row 0 <= d < 0 "
                             "(coincident agents)", iterations=0,
                             solve_time=time.perf_counter() - t0)

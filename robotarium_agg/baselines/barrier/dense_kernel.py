@@ -6,8 +6,10 @@ active-set iteration (Hintermueller, Ito, Kunisch 2002) on the same one-sided ro
 the numpy back end, in one compiled call per QP instead of a dozen numpy calls per iteration:
 
 * the Gram matrix ``C_S C_S^T + delta I`` of the working rows, summed over shared agents;
-* its solve by LU with partial pivoting (a zero pivot, or a non-finite answer, gives zero
-  multipliers, as the numpy back end's singular solve: the set is then not certified);
+* its solve by Cholesky, or where that meets a pivot that is not positive (dependent rows,
+  to working precision) by LU with partial pivoting (a zero pivot, or a non-finite answer,
+  gives zero multipliers, as the numpy back end's singular solve: the set is then not
+  certified);
 * ``u = u_nom - C_S^T lam``, the slacks of every row and the KKT (natural) residual
   ``max_k |min(lam_k, s_k)|``;
 * the set update: keep rows with ``lam >= -tol``, add rows violated by more than ``tol``;
@@ -78,6 +80,41 @@ def _k_lu_solve(a: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:  # pra
     return x, True
 
 
+def _k_cholesky_solve(a: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:  # pragma: no cover
+    """``a x = b`` for a symmetric ``a`` by Cholesky (its lower triangle, in place); ``ok``
+    False on a pivot that is not positive (``a`` not positive definite to working precision)
+    or a non-finite answer."""
+    k = a.shape[0]
+    x = b.copy()
+    for c in range(k):
+        acc = a[c, c]
+        for j in range(c):
+            acc -= a[c, j] * a[c, j]
+        if not acc > 0.0:
+            return x, False
+        piv = math.sqrt(acc)
+        a[c, c] = piv
+        inv = 1.0 / piv
+        for r in range(c + 1, k):
+            acc = a[r, c]
+            for j in range(c):
+                acc -= a[r, j] * a[c, j]
+            a[r, c] = acc * inv
+    for c in range(k):  # L y = b
+        acc = x[c]
+        for j in range(c):
+            acc -= a[c, j] * x[j]
+        x[c] = acc / a[c, c]
+    for c in range(k - 1, -1, -1):  # L^T x = y
+        acc = x[c]
+        for j in range(c + 1, k):
+            acc -= a[j, c] * x[j]
+        x[c] = acc / a[c, c]
+        if not math.isfinite(x[c]):
+            return x, False
+    return x, True
+
+
 def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray,
                   start: NDArray[np.bool_], tol: float, delta: float, max_iter: int,
                   blowup: float, n_agents: int
@@ -102,6 +139,7 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
     prev_s = np.zeros(n_rows)
     rows = np.empty(n_rows, dtype=np.int64)
     best = np.empty(n_agents + 1)
+    diag = np.empty(n_rows)
     while it < max_iter:
         it += 1
         k = 0
@@ -140,7 +178,15 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
                     g[i, j] = acc
                     g[j, i] = acc
                 g[i, i] += delta
-            x, ok = _k_lu_solve(g, rhs)
+            for i in range(k):
+                diag[i] = g[i, i]
+            x, ok = _k_cholesky_solve(g, rhs)
+            if not ok:  # not positive definite to working precision (dependent rows): LU
+                for i in range(k):  # of g again (Cholesky overwrote its lower triangle)
+                    g[i, i] = diag[i]
+                    for j in range(i):
+                        g[i, j] = g[j, i]
+                x, ok = _k_lu_solve(g, rhs)
             for i in range(k):
                 li = x[i] if ok else 0.0
                 ri = rows[i]
@@ -208,7 +254,11 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
     return lam, s, u, kkt, it
 
 
-_NAMES = ("_k_lu_solve", "_k_active_set")
+_NAMES = ("_k_lu_solve", "_k_cholesky_solve", "_k_active_set")
+#: LLVM may reorder the sums of the Cholesky's dot products and fuse multiply-adds (so that it
+#: vectorizes them: about 3x faster at 85 working rows), nothing else (no ``nnan``/``ninf``:
+#: the positivity and finiteness tests stay); the answer is checked by the KKT certificate
+_REASSOCIATE = {"_k_cholesky_solve": {"reassoc", "contract"}}
 _compiled: SimpleNamespace | None = None
 
 
@@ -225,7 +275,10 @@ def kernels() -> SimpleNamespace:
         for name in _NAMES:  # helpers first: the later kernels resolve them as globals
             f = g[name]
             f = getattr(f, "py_func", f)
-            ns[name[3:]] = g[name] = numba.njit(cache=True, nogil=True)(f)
+            opts: dict[str, Any] = {"cache": True, "nogil": True}
+            if name in _REASSOCIATE:
+                opts["fastmath"] = _REASSOCIATE[name]
+            ns[name[3:]] = g[name] = numba.njit(**opts)(f)
         _compiled = SimpleNamespace(**ns)
     return _compiled
 
