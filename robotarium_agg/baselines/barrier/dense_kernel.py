@@ -40,6 +40,20 @@ __all__ = ["active_set", "kernels"]
 IntArray = NDArray[np.int64]
 
 
+def _k_back_substitute(a: FloatArray, x: FloatArray, transposed: bool) -> bool:  # pragma: no cover
+    """``U x = y`` in place on ``x`` (``y``), ``U`` the upper triangle of ``a`` or, with
+    ``transposed``, the transpose of its lower triangle; False at a non-finite entry."""
+    k = a.shape[0]
+    for c in range(k - 1, -1, -1):
+        acc = x[c]
+        for j in range(c + 1, k):
+            acc -= (a[j, c] if transposed else a[c, j]) * x[j]
+        x[c] = acc / a[c, c]
+        if not math.isfinite(x[c]):
+            return False
+    return True
+
+
 def _k_lu_solve(a: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:  # pragma: no cover
     """``a x = b`` by LU with partial pivoting, in place on ``a``; ``ok`` False on a zero
     pivot or a non-finite answer."""
@@ -70,14 +84,7 @@ def _k_lu_solve(a: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:  # pra
                 for j in range(c + 1, k):
                     a[r, j] -= f * a[c, j]
                 x[r] -= f * x[c]
-    for c in range(k - 1, -1, -1):
-        acc = x[c]
-        for j in range(c + 1, k):
-            acc -= a[c, j] * x[j]
-        x[c] = acc / a[c, c]
-        if not math.isfinite(x[c]):
-            return x, False
-    return x, True
+    return x, _k_back_substitute(a, x, False)
 
 
 def _k_cholesky_solve(a: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:  # pragma: no cover
@@ -105,14 +112,7 @@ def _k_cholesky_solve(a: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]: 
         for j in range(c):
             acc -= a[c, j] * x[j]
         x[c] = acc / a[c, c]
-    for c in range(k - 1, -1, -1):  # L^T x = y
-        acc = x[c]
-        for j in range(c + 1, k):
-            acc -= a[j, c] * x[j]
-        x[c] = acc / a[c, c]
-        if not math.isfinite(x[c]):
-            return x, False
-    return x, True
+    return x, _k_back_substitute(a, x, True)  # L^T x = y
 
 
 def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray,
@@ -254,7 +254,7 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
     return lam, s, u, kkt, it
 
 
-_NAMES = ("_k_lu_solve", "_k_cholesky_solve", "_k_active_set")
+_NAMES = ("_k_back_substitute", "_k_lu_solve", "_k_cholesky_solve", "_k_active_set")
 #: LLVM may reorder the sums of the Cholesky's dot products and fuse multiply-adds (so that it
 #: vectorizes them: about 3x faster at 85 working rows), nothing else (no ``nnan``/``ninf``:
 #: the positivity and finiteness tests stay); the answer is checked by the KKT certificate
