@@ -59,6 +59,7 @@ from .comparison import ComparisonSpec, _pair_check, initial_poses
 from .sweep import EXECUTORS, _existing_keys, _fmt, execute
 
 __all__ = [
+    "BACKENDS",
     "COLUMNS",
     "FAULTS",
     "METHODS",

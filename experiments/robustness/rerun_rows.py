@@ -1,0 +1,61 @@
+"""Re-run sampled rows of a robustness-study CSV with the current code and compare every metric.
+
+A reproducibility check: the study's rows are pure functions of their key (fault, level,
+method, n, seed; the duration is in the row), so the same code must give the same strings in
+every metric column.  Rows of earlier code (``method@commit``) and failed rows are skipped.
+
+    python experiments/robustness/rerun_rows.py docs/data/robustness/results.csv \\
+        --sizes 200 800 --per-size 5 --seed 0 [--backend numba] [--tree]
+
+``--tree`` re-runs with a k-d tree per step and sensor (``neighbour_skin=None``) instead of the
+neighbour lists.  Exits 1 if any row differs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import sys
+
+from robotarium_agg.studies.robustness import (
+    BACKENDS,
+    COLUMNS,
+    KEY,
+    RobustnessRun,
+    load_results,
+    simulate,
+)
+from robotarium_agg.studies.sweep import _fmt
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("csv")
+    p.add_argument("--sizes", type=int, nargs="+", required=True)
+    p.add_argument("--per-size", type=int, default=5)
+    p.add_argument("--seed", type=int, default=0, help="of the sampling")
+    p.add_argument("--backend", choices=BACKENDS, default="numpy")
+    p.add_argument("--tree", action="store_true", help="a k-d tree per step, no lists")
+    a = p.parse_args(argv)
+    rows = [r for r in load_results(a.csv) if "@" not in r["method"] and r["status"] == "ok"]
+    rng = random.Random(a.seed)
+    pick = []
+    for n in a.sizes:
+        pool = [r for r in rows if r["n"] == str(n)]
+        pick += rng.sample(pool, min(a.per_size, len(pool)))
+    metrics = [c for c in COLUMNS if c not in KEY and c not in ("wall_time", "status")]
+    bad = 0
+    for r in pick:
+        run = RobustnessRun(r["fault"], float(r["level"]), r["method"], int(r["n"]),
+                            int(r["seed"]), float(r["duration_s"]), backend=a.backend)
+        out = simulate(run, neighbour_skin=None) if a.tree else simulate(run)
+        diff = [(c, r[c], _fmt(out[c])) for c in metrics if _fmt(out[c]) != r[c]]
+        bad += bool(diff)
+        print(" ".join(r[k] for k in KEY), "identical" if not diff else f"DIFFERS {diff}",
+              flush=True)
+    print(f"{len(pick) - bad} of {len(pick)} rows identical in every metric")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
