@@ -177,3 +177,29 @@ def test_only_levels_runs_a_subset_of_each_faults_levels() -> None:
     assert [(r.fault, r.level) for r in expand(cfg)] == [
         ("none", 0.0), ("cone_false_negative", 0.05), ("cone_false_negative", 0.1),
         ("dead", 0.05), ("dead", 0.1)]
+
+
+def test_rerun_rows_confirms_the_csv_and_catches_a_changed_metric(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import csv
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "rerun_rows", Path(__file__).parents[1] / "experiments/robustness/rerun_rows.py")
+    assert spec is not None and spec.loader is not None
+    rerun = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rerun)
+    cfg = RobustnessConfig(("flip_all",), ("paper",), (6,), (0,), 3.0, quick=True)
+    run_study(cfg, tmp_path, executor="serial")
+    path = tmp_path / "results.csv"
+    args = [str(path), "--sizes", "6", "--per-size", "10"]
+    assert rerun.main(args) == 0
+    assert "identical in every metric" in capsys.readouterr().out
+    rows = load_results(path)
+    rows[-1]["min_pair_m"] = "0.123"   # a metric the code would not give
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    assert rerun.main(args) == 1
+    assert "DIFFERS" in capsys.readouterr().out
