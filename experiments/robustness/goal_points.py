@@ -7,7 +7,7 @@ of ``robotarium-agg study robustness`` (same runs, same keys), so the study resu
 and ``--report-only`` reads them.
 
     nice -n 19 python experiments/robustness/goal_points.py --out DIR --method ours_filtered \\
-        --n 20 --seeds 0 29 [--workers 1]
+        --n 20 --seeds 0 29 [--workers 1] [--backend numba]
 """
 
 from __future__ import annotations
@@ -16,7 +16,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from robotarium_agg.studies.robustness import COLUMNS, KEY, METHODS, RobustnessRun, run_one
+from robotarium_agg.studies.robustness import (
+    BACKENDS,
+    COLUMNS,
+    KEY,
+    METHODS,
+    RobustnessRun,
+    run_one,
+)
 from robotarium_agg.studies.sweep import _existing_keys, execute
 
 #: (fault, level) of the goals; "none" is the shared level 0
@@ -32,11 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs=2, required=True, metavar=("FIRST", "LAST"))
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--duration", type=float, default=150.0)
+    p.add_argument("--backend", choices=BACKENDS, default="numpy",
+                   help="simulator back end (numba: the [fast] extra; the same rows)")
     a = p.parse_args(argv)
     path = Path(a.out) / "results.csv"
     done = _existing_keys(path, COLUMNS, KEY)
     todo = [r for s in range(a.seeds[0], a.seeds[1] + 1) for f, lv in GOAL_POINTS
-            if (r := RobustnessRun(f, lv, a.method, a.n, s, a.duration)).key not in done]
+            if (r := RobustnessRun(f, lv, a.method, a.n, s, a.duration,
+                                   backend=a.backend)).key not in done]
     print(f"{len(todo)} runs to do -> {path}", flush=True)
     execute(todo, path, fn=run_one, columns=COLUMNS, max_workers=a.workers,
             on_row=lambda row: print(row["fault"], row["level"], row["method"], row["n"],
