@@ -299,3 +299,19 @@ def test_rps_fault_run_refuses_an_unknown_method():
     assert METHODS == ("paper", "ours", "ours_filtered", "ours_confirmed")
     with pytest.raises(OptionError, match="method"):
         run_rps(RpsFaultRun("none", 0.0, 0, method="magic"))
+
+
+def test_rps_fault_run_takes_a_filter_only_for_the_filtered_methods():
+    from robotarium_agg.core.errors import OptionError
+    from robotarium_agg.core.gains import ROBOTARIUM_GTERNAL
+    from robotarium_agg.robotarium.robustness import RpsFaultRun, _controller, run_rps
+    with pytest.raises(OptionError, match="sign_filter"):
+        run_rps(RpsFaultRun("none", 0.0, 0, method="ours", sign_filter=FILTER_CONFIRMED))
+    with pytest.raises(OptionError, match="sign_filter"):
+        _controller("ours_filtered", ROBOTARIUM_GTERNAL, 4, 0.033, sign_filter="q=2")
+    # the override is the filter the controller uses
+    own = _controller("ours_filtered", ROBOTARIUM_GTERNAL, 4, 0.033)
+    over = _controller("ours_filtered", ROBOTARIUM_GTERNAL, 4, 0.033,
+                       sign_filter=FILTER_CONFIRMED)
+    assert own.sign_filter.params == FILTER_PAPER_SCALE
+    assert over.sign_filter.params == FILTER_CONFIRMED

@@ -65,17 +65,32 @@ class RpsFaultRun:
     duration: float = 90.0
     skip_init: bool = True
     method: str = "paper"
+    #: a :class:`~robotarium_agg.core.sign_filter.SignFilter` in place of the filtered
+    #: methods' own (ablations, ``experiments/robustness/streak_ablation.py``); None: theirs
+    sign_filter: Any = None
 
 
-def _controller(method: str, gains: Gains | list[Gains], n: int, dt: float) -> Any:
-    """``None`` (the adapter's paper law) or the tight law, filtered or not."""
+def _controller(method: str, gains: Gains | list[Gains], n: int, dt: float,
+                sign_filter: Any = None) -> Any:
+    """``None`` (the adapter's paper law) or the tight law, filtered or not (by
+    ``sign_filter`` if given, for ``ours_filtered`` and ``ours_confirmed`` only)."""
     if method == "paper":
         return None
     from ..core.tight_law import TIGHT_GTERNAL, TightController
     if method == "ours":
         return TightController(gains, n, TIGHT_GTERNAL, dt=dt)
-    from ..core.sign_filter import FILTER_CONFIRMED, FILTER_PAPER_SCALE, FilteredTightController
+    from ..core.sign_filter import (
+        FILTER_CONFIRMED,
+        FILTER_PAPER_SCALE,
+        FilteredTightController,
+        SignFilter,
+    )
     f = FILTER_CONFIRMED if method == "ours_confirmed" else FILTER_PAPER_SCALE
+    if sign_filter is not None:
+        if not isinstance(sign_filter, SignFilter):
+            raise OptionError(f"sign_filter: expected a SignFilter, got "
+                              f"{type(sign_filter).__name__}")
+        f = sign_filter
     return FilteredTightController(gains, n, TIGHT_GTERNAL, f, dt=dt)
 
 
@@ -96,6 +111,9 @@ def run_rps(run: RpsFaultRun) -> dict[str, Any]:
         raise OptionError(f"method: expected one of {list(METHODS)}, got {run.method!r}")
     if run.fault != NONE and run.fault not in FAULTS:
         raise OptionError(f"fault: expected one of {[NONE, *FAULTS]}, got {run.fault!r}")
+    if run.sign_filter is not None and run.method not in ("ours_filtered", "ours_confirmed"):
+        raise OptionError(f"sign_filter: expected None for method {run.method!r} (only the "
+                          f"filtered methods have a filter), got {run.sign_filter!r}")
     positive(run.duration, "duration")
     t0 = time.perf_counter()
     sc = ring(run.n, run.seed)
@@ -120,7 +138,7 @@ def run_rps(run: RpsFaultRun) -> dict[str, Any]:
              "tof_in_fov": 0}
     fault_measure = hooks.measurement_transform
     measure = fault_measure
-    ctrl = _controller(run.method, gains, sc.n, session.constants.time_step)
+    ctrl = _controller(run.method, gains, sc.n, session.constants.time_step, run.sign_filter)
     near_fault = None if ctrl is None else bind_all(faults, sc.n, near_rng).measurement_transform
     near_measure = near_fault
     if tof:
