@@ -108,13 +108,17 @@ _S2 = 1.0 / math.sqrt(2.0)
 def pair_rows(x, pairs, safety_radius, barrier_gain):
     """Pair rows ``-g_k^T (u_i - u_j) <= b_k`` of the barrier QP, one per pair ``k = (i, j)``."""
     i, j = (pairs[:, 0], pairs[:, 1])
-    e = (x[:, i] - x[:, j]).T
-    d2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+    x0, x1 = (x[0], x[1])
+    e0 = x0.take(i) - x0.take(j)
+    e1 = x1.take(i) - x1.take(j)
+    d2 = e0 * e0 + e1 * e1
     d = np.sqrt(d2)
     rhs = barrier_gain * (d2 - safety_radius * safety_radius) ** 3
     pos = d > 0.0
     inv = np.divide(1.0, d, out=np.zeros_like(d), where=pos)
-    g = e * inv[:, None]
+    g = np.empty((len(d), 2))
+    np.multiply(e0, inv, out=g[:, 0])
+    np.multiply(e1, inv, out=g[:, 1])
     b = np.where(pos, 0.5 * rhs * inv, rhs)
     return (g, b)
 
