@@ -322,6 +322,21 @@ def test_policy_fast_equals_reference(kw: dict[str, Any]) -> None:
         assert_same_detail(g[4], w[4], f"{kw} step {k}")
 
 
+def test_tight_law_with_its_near_sensor_fast_equals_reference() -> None:
+    """The tight law's near sensor (its own range and cone) also takes the fused all-pairs
+    step: the same commands, modes and records as the reference sensing."""
+    from robotarium_agg.core.tight_law import TIGHT_PAPER_SCALE, TightController
+
+    def tight() -> TightController:
+        return TightController(TABLE_I_SIMULATION, 25, TIGHT_PAPER_SCALE, dt=0.033)
+
+    ref, got = _policy_run(False, controller=tight()), _policy_run(True, controller=tight())
+    for k, (g, w) in enumerate(zip(got, ref, strict=True)):
+        for i, name in enumerate(("poses", "commands", "mode", "min_pair")):
+            assert_same(g[i], w[i], f"tight step {k}: {name}")
+        assert_same_detail(g[4], w[4], f"tight step {k}")
+
+
 def test_fast_path_is_chosen_only_where_it_applies() -> None:
     g = TABLE_I_SIMULATION
     assert SignOnlyPolicy(g, 20)._fused_law is not None
@@ -332,6 +347,8 @@ def test_fast_path_is_chosen_only_where_it_applies() -> None:
     from robotarium_agg.core.tight_law import TIGHT_PAPER_SCALE, TightController
     tight = SignOnlyPolicy(g, 20, controller=TightController(g, 20, TIGHT_PAPER_SCALE, dt=0.05))
     assert tight._fused_sensor is not None and tight._fused_law is None
+    assert tight._near_fused_sensor is not None
+    assert SignOnlyPolicy(g, 20)._near_fused_sensor is None        # no near sensor
 
 
 def test_law_choices_follow_the_mode_constants() -> None:

@@ -362,7 +362,7 @@ class SignOnlyPolicy:
     fast : bool
         Use the fused small-swarm step of :mod:`~robotarium_agg.core.fastpath` where it
         applies (default True): the all-pairs sensing (``sensing_method="pairs"``, or
-        ``"auto"`` up to 150 agents) and, at any N, for a :class:`SwarmController` fed by the
+        ``"auto"`` up to 150 agents; a near sensor's too) and, at any N, for a :class:`SwarmController` fed by the
         sensing itself (no ``measurement_transform``, nobody removed), the law.  Bit-identical
         results; False keeps the reference path (sensing functions and
         :meth:`SwarmController.step`) everywhere.
@@ -428,8 +428,12 @@ class SignOnlyPolicy:
         self._fused_sensor: FusedSensor | None = None
         self._fused_law: FusedLaw | None = None
         pairs = sensing_method == "pairs" or (sensing_method == "auto" and self.n <= 150)
+        #: the near sensor's fused step (a controller with a near sensor, all pairs)
+        self._near_fused_sensor: FusedSensor | None = None
         if self.fast and pairs and fused_supported(self.n, self.obstacles):
             self._fused_sensor = FusedSensor(self.prepared, self.obstacles)
+            if self.near_prepared is not None:
+                self._near_fused_sensor = FusedSensor(self.near_prepared, self.obstacles)
         if self.fast and type(self.controller) is SwarmController and self.n:
             self._fused_law = FusedLaw(self.controller)
         #: a replacement of the neighbour-list sensing without obstacles (``sense(poses,
@@ -475,6 +479,8 @@ class SignOnlyPolicy:
             if self._removable and c.n_removed:
                 near, _ = sense_active(seen, self.near_prepared, ~c.removed, self.obstacles,
                                        method=self.sensing_method)
+            elif self._near_fused_sensor is not None:
+                near, _ = self._near_fused_sensor.sense(seen, min_pair=False)
             elif self.near_listed_sensor is not None:
                 near, _ = self.near_listed_sensor.sense(seen, False)
             else:
