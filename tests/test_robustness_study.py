@@ -203,3 +203,9 @@ def test_rerun_rows_confirms_the_csv_and_catches_a_changed_metric(tmp_path, caps
         w.writerows(rows)
     assert rerun.main(args) == 1
     assert "DIFFERS" in capsys.readouterr().out
+    for bad, what in (([str(tmp_path / "none.csv"), "--sizes", "6"], "no such file"),
+                      ([str(path), "--sizes", "7"], "none of its"),
+                      ([str(path), "--sizes", "6", "--per-size", "0"], "per-size")):
+        with pytest.raises(SystemExit) as exc:
+            rerun.main(bad)
+        assert exc.value.code == 2 and what in capsys.readouterr().err

@@ -8,7 +8,8 @@ every metric column.  Rows of earlier code (``method@commit``) and failed rows a
         --sizes 200 800 --per-size 5 --seed 0 [--backend numba] [--tree]
 
 ``--tree`` re-runs with a k-d tree per step and sensor (``neighbour_skin=None``) instead of the
-neighbour lists.  Exits 1 if any row differs.
+neighbour lists.  Exits 1 if any row differs, 2 on bad arguments (no such file, no rows of
+those sizes).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import random
 import sys
+from pathlib import Path
 
 from robotarium_agg.studies.robustness import (
     BACKENDS,
@@ -37,12 +39,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", choices=BACKENDS, default="numpy")
     p.add_argument("--tree", action="store_true", help="a k-d tree per step, no lists")
     a = p.parse_args(argv)
+    if not Path(a.csv).is_file():
+        p.error(f"csv: expected a study's results.csv, got {a.csv!r} (no such file)")
+    if a.per_size < 1:
+        p.error(f"--per-size: expected >= 1, got {a.per_size}")
     rows = [r for r in load_results(a.csv) if "@" not in r["method"] and r["status"] == "ok"]
     rng = random.Random(a.seed)
     pick = []
     for n in a.sizes:
         pool = [r for r in rows if r["n"] == str(n)]
         pick += rng.sample(pool, min(a.per_size, len(pool)))
+    if not pick:
+        p.error(f"--sizes: expected sizes with rows in {a.csv}, got {a.sizes} (none of its "
+                f"{len(rows)} rows)")
     metrics = [c for c in COLUMNS if c not in KEY and c not in ("wall_time", "status")]
     bad = 0
     for r in pick:
