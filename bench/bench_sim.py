@@ -246,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'N':>7} {'spawn steps/s':>14} {'exp':>5} {'cpu exp':>7} "
                   f"{'packed steps/s':>15} {'exp':>5} {'cpu exp':>7}")
             prev: dict[str, tuple[int, float, float]] = {}
+            series: dict[str, list[tuple[int, float]]] = {"spawn": [], "packed": []}
             for n in args.scaling:
                 cells = []
                 for name, make in (("spawn", spawn_state), ("packed", packed_state)):
@@ -261,9 +262,18 @@ def main(argv: list[str] | None = None) -> int:
                         exp = f"{math.log(t / t0_) / math.log(n / n0):.2f}"
                         cexp = f"{math.log(tc / c0_) / math.log(n / n0):.2f}"
                     prev[name] = (n, t, tc)
+                    series[name].append((n, t))
                     width = 14 if name == "spawn" else 15
                     cells.append(f"{1 / t:>{width}.1f} {exp:>5} {cexp:>7}")
                 print(f"{n:>7} " + " ".join(cells), flush=True)
+            if len(args.scaling) > 2:
+                fits = []
+                for name, pts in series.items():
+                    lx = np.log([q[0] for q in pts])
+                    ly = np.log([q[1] for q in pts])
+                    fits.append(f"{name} {np.polyfit(lx, ly, 1)[0]:.2f}")
+                print(f"least-squares exponent over N = {args.scaling[0]}..{args.scaling[-1]} "
+                      f"(wall): " + ", ".join(fits))
         print("exp = log(t_N / t_prev) / log(N / N_prev), seconds per step (median of 5 chunks "
               "of >= 14 steps), wall; cpu exp = the same from process CPU time")
     print(f"\n# end: {load()}")
