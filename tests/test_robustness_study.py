@@ -209,3 +209,22 @@ def test_rerun_rows_confirms_the_csv_and_catches_a_changed_metric(tmp_path, caps
         with pytest.raises(SystemExit) as exc:
             rerun.main(bad)
         assert exc.value.code == 2 and what in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra, backend", [([], "numpy"), (["--backend", "numba"], "numba")])
+def test_cli_passes_the_backend_to_every_run(monkeypatch, tmp_path, extra, backend) -> None:  # type: ignore[no-untyped-def]
+    import robotarium_agg.studies.robustness as rob
+    from robotarium_agg.cli import main
+
+    seen: list[RobustnessConfig] = []
+
+    def fake_run_study(cfg, out, **kw):  # type: ignore[no-untyped-def]
+        seen.append(cfg)
+        return []
+
+    monkeypatch.setattr(rob, "run_study", fake_run_study)
+    monkeypatch.setattr(rob, "report", lambda out: "report")
+    rc = main(["study", "robustness", "--full", "--out", str(tmp_path), "--sizes", "200",
+               "--seeds", "1", "--faults", "dead", "--methods", "paper", "--quiet", *extra])
+    assert rc == 0 and len(seen) == 1 and seen[0].backend == backend
+    assert {r.backend for r in expand(seen[0])} == {backend}
