@@ -169,7 +169,7 @@ class DenseActiveSetBackend:
         KKT (natural) residual in m/s at which the answer counts as solved; also the
         violation and multiplier-sign tolerance of the active-set iteration.
     max_iter : int
-        Active-set solves per call before projected Newton takes over.
+        Active-set solves per call before the interior point takes over.
     newton_max_iter : int
         Polish iterations of the interior-point method that takes over (:mod:`.interior_point`).
     delta : float

@@ -8,8 +8,7 @@ the numpy back end, in one compiled call per QP instead of a dozen numpy calls p
 * the Gram matrix ``C_S C_S^T + delta I`` of the working rows, summed over shared agents;
 * its solve by Cholesky, or where that meets a pivot that is not positive (dependent rows,
   to working precision) by LU with partial pivoting (a zero pivot, or a non-finite answer,
-  gives zero multipliers, as the numpy back end's singular solve: the set is then not
-  certified);
+  gives zero multipliers, as the numpy back end's singular solve);
 * ``u = u_nom - C_S^T lam``, the slacks of every row and the KKT (natural) residual
   ``max_k |min(lam_k, s_k)|``;
 * the set update: keep rows with ``lam >= -tol``, add rows violated by more than ``tol``;
@@ -19,7 +18,9 @@ the numpy back end, in one compiled call per QP instead of a dozen numpy calls p
 The iteration and its acceptance rule are those of the numpy back end; the floating-point
 results are not bit-identical to it (another summation order and another LU), but an answer
 counts only with its certificate (KKT residual at most ``tol`` m/s), so both return the QP's
-minimiser within that certificate (``tests/test_barrier_dense_kernel.py``).  The kernels are
+minimiser within that certificate (``tests/test_barrier_dense_kernel.py``: the two
+iterations on 600 random row sets from the same start, the same number of solves and the same
+verdict; the LU fallback; the SparseBarrier answers against the interior point).  The kernels are
 plain Python here and compiled on first use (numba's on-disk cache, as
 :mod:`robotarium_agg.sim.numba_path`); numba is the extra ``robotarium-agg[fast]``.
 """
@@ -200,6 +201,7 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
             u[n_agents, 0] = 0.0
             u[n_agents, 1] = 0.0
         kkt = 0.0
+        nan_seen = False
         for r in range(n_rows):
             a0 = agents[r, 0]
             a1 = agents[r, 1]
@@ -208,6 +210,10 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
             m = abs(min(lam[r], s[r]))
             if m > kkt:
                 kkt = m
+            if s[r] != s[r]:  # (min(0.0, nan) is 0.0 here, where numpy's minimum gives nan)
+                nan_seen = True
+        if nan_seen:  # as numpy's max: a NaN slack is never certified
+            kkt = np.nan
         if kkt <= tol:
             break
         if k and lam_max > blowup:
@@ -256,8 +262,10 @@ def _k_active_set(agents: IntArray, V: FloatArray, d: FloatArray, un: FloatArray
 
 _NAMES = ("_k_back_substitute", "_k_lu_solve", "_k_cholesky_solve", "_k_active_set")
 #: LLVM may reorder the sums of the Cholesky's dot products and fuse multiply-adds (so that it
-#: vectorizes them: about 3x faster at 85 working rows), nothing else (no ``nnan``/``ninf``:
-#: the positivity and finiteness tests stay); the answer is checked by the KKT certificate
+#: vectorizes them: about 3x faster at 85 working rows); numba links the helpers a kernel calls
+#: into its module, so the back substitution that the Cholesky and the LU share may run so
+#: too. No ``nnan``/``ninf``: the positivity and finiteness tests stay (checked in the compiled
+#: IR); the answer is checked by the KKT certificate
 _REASSOCIATE = {"_k_cholesky_solve": {"reassoc", "contract"}}
 _compiled: SimpleNamespace | None = None
 
