@@ -8,6 +8,9 @@ and ``--report-only`` reads them.
 
     nice -n 19 python experiments/robustness/goal_points.py --out DIR --method ours_filtered \\
         --n 20 --seeds 0 29 [--workers 1] [--backend numba]
+
+``--method`` takes several laws (``--method paper ours``): the runs go seed by seed, each seed
+for every law, so a run stopped early leaves the laws at equal seed counts.
 """
 
 from __future__ import annotations
@@ -34,7 +37,8 @@ GOAL_POINTS = (("none", 0.0), ("cone_false_negative", 0.01), ("cone_false_negati
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True)
-    p.add_argument("--method", required=True, choices=tuple(METHODS))
+    p.add_argument("--method", required=True, nargs="+", choices=tuple(METHODS),
+                   help="one or more laws; runs go seed-major, then method, then point")
     p.add_argument("--n", type=int, required=True)
     p.add_argument("--seeds", type=int, nargs=2, required=True, metavar=("FIRST", "LAST"))
     p.add_argument("--workers", type=int, default=1)
@@ -44,9 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     path = Path(a.out) / "results.csv"
     done = _existing_keys(path, COLUMNS, KEY)
-    todo = [r for s in range(a.seeds[0], a.seeds[1] + 1) for f, lv in GOAL_POINTS
-            if (r := RobustnessRun(f, lv, a.method, a.n, s, a.duration,
-                                   backend=a.backend)).key not in done]
+    runs = (RobustnessRun(f, lv, m, a.n, s, a.duration, backend=a.backend)
+            for s in range(a.seeds[0], a.seeds[1] + 1) for m in a.method for f, lv in GOAL_POINTS)
+    todo = [r for r in runs if r.key not in done]
     print(f"{len(todo)} runs to do -> {path}", flush=True)
     execute(todo, path, fn=run_one, columns=COLUMNS, max_workers=a.workers,
             on_row=lambda row: print(row["fault"], row["level"], row["method"], row["n"],
