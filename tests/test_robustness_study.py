@@ -19,6 +19,8 @@ from robotarium_agg.studies.robustness import (
     goals,
     load_results,
     run_study,
+    seed_coverage,
+    seed_coverage_table,
     simulate,
 )
 
@@ -130,6 +132,24 @@ def test_breaking_points_against_hand_values() -> None:
     assert bp["first_collision_at"] == 0.2 and bp["degrades_at"] == 0.2 and bp["seeds"] == 10
     (g,) = goals(rows)
     assert g["goal"].startswith("success") and g["met"]
+
+
+def test_seed_coverage_groups_faults_of_equal_coverage_and_counts_ok_runs() -> None:
+    rows = [_row("none", 0.0, s, 1) for s in range(5)]
+    rows += [_row("dead", lv, s, 1) for lv in (0.1, 0.2) for s in range(5)]
+    rows += [_row("flip_all", lv, s, 1) for lv in (0.1, 0.2) for s in range(5)]
+    rows += [_row("latency", 1.0, s, 1) for s in range(3)] + [_row("latency", 2.0, 0, 1)]
+    rows.append({**_row("latency", 2.0, 1, 0), "status": "error"})  # not counted
+    cov = seed_coverage(rows)
+    by = {tuple(c["faults"]): c for c in cov}
+    assert set(by) == {("flip_all", "dead"), ("latency",)}
+    assert by[("flip_all", "dead")]["levels"] == [0.1, 0.2]
+    assert (by[("flip_all", "dead")]["seeds_min"], by[("flip_all", "dead")]["seeds_max"]) == (5, 5)
+    assert (by[("latency",)]["seeds_min"], by[("latency",)]["seeds_max"]) == (1, 3)
+    assert all(c["seeds_at_0"] == 5 for c in cov)
+    table = seed_coverage_table(cov)
+    assert "| paper | 20 | flip_all, dead | 0.1, 0.2 | 5 | 5 |" in table
+    assert "| paper | 20 | latency | 1, 2 | 1-3 | 5 |" in table
 
 
 def test_curves_keep_one_colour_per_method_and_a_legend_of_all(tmp_path, monkeypatch) -> None:

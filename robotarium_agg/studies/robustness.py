@@ -76,6 +76,8 @@ __all__ = [
     "report",
     "run_one",
     "run_study",
+    "seed_coverage",
+    "seed_coverage_table",
     "simulate",
 ]
 
@@ -535,6 +537,45 @@ def goals(rows: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
     return out
 
 
+def seed_coverage(rows: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
+    """Which levels ran with how many seeds, per method and N, faults of equal coverage merged.
+
+    Each entry: ``method``, ``n``, ``faults`` (in the study's order), ``levels`` (the non-zero
+    levels run), ``seeds_min`` and ``seeds_max`` (the seed counts over those levels, failed
+    runs not counted), and ``seeds_at_0`` (the shared no-fault runs).  It is what a reader
+    needs to weigh a breaking point: a level run with 9 seeds cannot show a 90 % rate.
+    """
+    ok = _ok(rows)
+    out: list[dict[str, Any]] = []
+    for m, n in sorted({(r["method"], int(r["n"])) for r in ok}):
+        groups: dict[tuple[Any, ...], list[str]] = {}
+        base = 0
+        for f in FAULTS:
+            pts = points(ok, f, m, n)
+            base = len(pts.get(0.0, []))
+            lv = tuple(v for v in pts if v != 0.0)
+            if not lv:
+                continue
+            counts = [len(pts[v]) for v in lv]
+            groups.setdefault((lv, min(counts), max(counts)), []).append(f)
+        for (lv, lo, hi), faults in groups.items():
+            out.append({"method": m, "n": n, "faults": faults, "levels": list(lv),
+                        "seeds_min": lo, "seeds_max": hi, "seeds_at_0": base})
+    return out
+
+
+def seed_coverage_table(cov: Sequence[Mapping[str, Any]]) -> str:
+    """Markdown table of :func:`seed_coverage`."""
+    lines = ["| method | N | faults | levels run | seeds per level | no-fault seeds |",
+             "|---|---|---|---|---|---|"]
+    for c in cov:
+        s = (f"{c['seeds_min']}" if c["seeds_min"] == c["seeds_max"]
+             else f"{c['seeds_min']}-{c['seeds_max']}")
+        lines.append(f"| {c['method']} | {c['n']} | {', '.join(c['faults'])} | "
+                     f"{', '.join(f'{v:g}' for v in c['levels'])} | {s} | {c['seeds_at_0']} |")
+    return "\n".join(lines) + "\n"
+
+
 def report(out_dir: str | os.PathLike[str]) -> str:
     """Write ``breaking_points.md`` and the figures from ``results.csv``; returns the markdown."""
     d = Path(out_dir)
@@ -547,7 +588,8 @@ def report(out_dir: str | os.PathLike[str]) -> str:
             "(links <= d_c) and no pair below d_phi.\n\n" + breaking_table(bp) +
             "\n## Goals\n\n| method | N | goal | value | met |\n|---|---|---|---|---|\n" +
             "".join(f"| {x['method']} | {x['n']} | {x['goal']} | {x['value']} | "
-                    f"{'yes' if x['met'] else 'no'} |\n" for x in g))
+                    f"{'yes' if x['met'] else 'no'} |\n" for x in g) +
+            "\n## Seeds run\n\n" + seed_coverage_table(seed_coverage(rows)))
     (d / "breaking_points.md").write_text(text)
     if rows:
         plot_curves(rows, d)
