@@ -259,7 +259,9 @@ def test_returned_reads_what_a_cut_short_run_left(tmp_path):
     z["poses"][3, 0, 1] = np.nan
     np.savez(d / "agg_chunk_00002.npz", **z)
     (d / "log.txt").write_text('AGG-SUMMARY {"scenario": "ring", "ste')
-    m = process_returned(d, tmp_path / "out", plots=True, animation="run.gif")
+    # the reader warns once about what it skipped (and keeps reading)
+    with pytest.warns(RuntimeWarning, match=r"skipped 2 unreadable chunk\(s\)"):
+        m = process_returned(d, tmp_path / "out", plots=True, animation="run.gif")
     probs = " | ".join(m["problems"])
     assert "agg_chunk_00004.npz: unreadable" in probs
     assert "agg_chunk_00002.npz: 1 step(s) with NaN/inf poses" in probs
