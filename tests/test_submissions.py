@@ -34,7 +34,7 @@ from robotarium_agg.robotarium.barrier_method import BarrierPolicy, BarrierRunne
 from robotarium_agg.robotarium.platform import ARENA, GTERNAL
 from robotarium_agg.robotarium.scenarios import make_scenario
 from robotarium_agg.testbed import extract as X
-from robotarium_agg.testbed.preflight import testbed_python
+from robotarium_agg.testbed.preflight import testbed_python as find_testbed_python
 from robotarium_agg.testbed.submission import METHODS, SubmitOptions, build_scenario, render
 from robotarium_agg.testbed.submit import check_out_dir, submit
 
@@ -297,7 +297,7 @@ def test_every_method_file_imports_only_the_testbed_software():
 
 
 @pytest.mark.testbed
-@pytest.mark.skipif(testbed_python() is None, reason="no testbed venv "
+@pytest.mark.skipif(find_testbed_python() is None, reason="no testbed venv "
                     "(hardware/testbed-env.sh .venv-testbed)")
 def test_barrier_file_matches_rps_v2_cvxopt_in_the_testbed_venv(tmp_path):
     """In the testbed's software (Python 3.10, numpy 2.2, rps 2.1.0): the file's DenseBarrier
@@ -306,7 +306,7 @@ def test_barrier_file_matches_rps_v2_cvxopt_in_the_testbed_venv(tmp_path):
     KKT residual <= 1e-10 m/s (bench/bench_submission_barrier.py, --json)."""
     text, _ = render(SubmitOptions("ring", method="barrier"))
     (tmp_path / "experiment.py").write_text(text)
-    proc = subprocess.run([testbed_python(), "-s", str(ROOT / "bench" / "bench_submission_barrier.py"),
+    proc = subprocess.run([find_testbed_python(), "-s", str(ROOT / "bench" / "bench_submission_barrier.py"),
                            str(tmp_path), "--steps", "300", "--check-every", "6", "--random",
                            "40", "--json"], capture_output=True, text=True, timeout=900,
                           check=True, env={**os.environ, "MPLBACKEND": "Agg"})
