@@ -549,10 +549,9 @@ def seed_coverage(rows: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     for m, n in sorted({(r["method"], int(r["n"])) for r in ok}):
         groups: dict[tuple[Any, ...], list[str]] = {}
-        base = 0
+        base = sum(r["fault"] == NONE and r["method"] == m and int(r["n"]) == n for r in ok)
         for f in FAULTS:
             pts = points(ok, f, m, n)
-            base = len(pts.get(0.0, []))
             lv = tuple(v for v in pts if v != 0.0)
             if not lv:
                 continue
