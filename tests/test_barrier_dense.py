@@ -86,7 +86,10 @@ def random_batch(n: int, k: int, rng: np.random.Generator, degenerate: bool, d_m
     return ax, ay, d, u0
 
 
-@pytest.mark.parametrize("degenerate", [False, True])
+@pytest.mark.parametrize("degenerate", [
+    False,
+    # the degenerate states' enumeration: CI runs it in the slow subset
+    pytest.param(True, marks=[pytest.mark.slow, pytest.mark.ci_slow])])
 def test_agent_qps_equal_brute_force_enumeration(degenerate):
     rng = np.random.default_rng(11 if degenerate else 10)
     ax, ay, d, u0 = random_batch(400, 6, rng, degenerate)

@@ -111,7 +111,10 @@ def test_gains_preset_alias(capsys):
 
 
 @pytest.mark.rps
-@pytest.mark.parametrize("method", ["paper", "barrier"])
+@pytest.mark.parametrize("method", [
+    "paper",
+    # the barrier's QP every step: CI runs it in the slow subset
+    pytest.param("barrier", marks=[pytest.mark.slow, pytest.mark.ci_slow])])
 def test_run_short_summary_and_exit_code(capsys, tmp_path, method):
     pytest.importorskip("rps")
     out_dir = tmp_path / "r"

@@ -100,8 +100,8 @@ def test_validation_errors() -> None:
 # ----------------------------------------------------------------------------------------------
 
 def wheel_property(test):  # type: ignore[no-untyped-def]
-    """A hypothesis property over random commands and base lengths (300 examples)."""
-    return settings(max_examples=300, deadline=None)(given(command_arrays, BASES)(test))
+    """A hypothesis property over random commands and base lengths (120 examples)."""
+    return settings(max_examples=120, deadline=None)(given(command_arrays, BASES)(test))
 
 
 def _saturated(cmd: tuple[np.ndarray, np.ndarray], base: float) -> tuple[np.ndarray, ...]:

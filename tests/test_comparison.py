@@ -59,6 +59,8 @@ def test_spec_uses_common_speed_and_safety_distance():
     assert gp.max_speed == le.max_speed == gp.target.max_speed == le.target.max_speed == 2.0
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 def test_all_methods_start_from_identical_initial_conditions(small):
     spec, poses0, runs = small
     again = initial_poses(spec, np.random.default_rng(SEED))
@@ -72,6 +74,8 @@ def test_all_methods_start_from_identical_initial_conditions(small):
     assert np.all((r0 >= 20.0 - 1e-6) & (r0 <= 35.0 + 1e-6)) and np.all(poses0[1] >= -1e-9)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 @pytest.mark.parametrize("method", METHODS)
 def test_each_method_aggregates(small, method):
     _, _, runs = small
@@ -80,6 +84,8 @@ def test_each_method_aggregates(small, method):
     assert d[-1] < 0.5 * d[0]
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 @pytest.mark.parametrize("method", ["sign_only", "barrier"])
 def test_no_pair_below_d_phi_at_any_step(small, method):
     """run_method checks every step (not only the samples): the overall minimum is over steps."""
@@ -93,12 +99,16 @@ def test_no_pair_below_d_phi_at_any_step(small, method):
     assert r.min_pair_overall == pytest.approx(float(np.min(r.min_pair)))
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 def test_barrier_solved_every_step(small):
     _, _, runs = small
     c = runs["barrier"].info["barrier_counters"]
     assert c["calls"] == round(40.0 / 0.02) and c["fallbacks"] == 0
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 def test_gazi_passino_sparse_swarm_keeps_its_distance(small):
     """N = 30 spawned 20-35 m out: [11] keeps every pair apart. Measured (seed 7): 0 pair-steps
     below d_phi, closest pair 1.017 m (``python -m pytest tests/test_comparison.py``)."""
@@ -121,6 +131,8 @@ def test_gazi_passino_dense_swarm_collides():
     assert s["min_pair_distance"] < 0.2
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 @pytest.mark.parametrize("method", ["barrier", "gazi_passino", "leccese"])
 def test_single_integrators_respect_the_common_peak_speed(small, method):
     _, _, runs = small
@@ -138,6 +150,8 @@ def test_pair_check_matches_brute_force():
         assert {tuple(p) for p in pairs.tolist()} == {k for k, v in d.items() if v < 0.5}
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 def test_summary_counts_and_times(small):
     spec, _, runs = small
     for m in METHODS:
@@ -151,6 +165,8 @@ def test_summary_counts_and_times(small):
         assert len(series["t"]) == len(series["mean_distance"]) == len(runs[m].times)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 def test_same_seed_same_numbers():
     spec = ComparisonSpec.from_dict({**SMALL, "duration": 6.0}, n=12)
     a = run_comparison(spec, 3)[1]

@@ -72,6 +72,8 @@ def test_resolve_contacts():
     assert min_pair_distance(x) >= 0.5 - 1e-6
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI runs it in the slow subset
 def test_sim_deterministic_and_no_overlap():
     rng = np.random.default_rng(4)
     poses = np.vstack([rng.uniform(-5, 5, (2, 20)), rng.uniform(-math.pi, math.pi, 20)])

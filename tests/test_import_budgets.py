@@ -20,7 +20,8 @@ testbed/       the testbed's libraries                     core, io, robotarium;
 baselines/     numpy, scipy; cvxpy, osqp, qdldl lazy       core, sim (the unicycle integrator)
 studies/       numpy, scipy; the extras lazy               core, io, sim, baselines; viz lazy
                                                            (a study's command draws its figures)
-viz/           numpy; matplotlib lazy                      core, io, robotarium, studies
+viz/           numpy; matplotlib and PIL (Pillow, a         core, io, robotarium, studies
+               dependency of matplotlib) lazy
 top level      (cli.py, __init__.py, __main__.py)          any
 =============  ==========================================  ===================================
 
@@ -70,7 +71,8 @@ BUDGETS: dict[str, tuple[frozenset[str], frozenset[str], frozenset[str], frozens
                   frozenset({"core", "sim", "baselines"}), frozenset()),
     "studies": (SCIENTIFIC, EXTRAS - {"rps"},
                 frozenset({"core", "io", "sim", "baselines", "studies"}), frozenset({"viz"})),
-    "viz": (frozenset({"numpy"}), frozenset({"matplotlib"}),
+    # PIL: Pillow, which matplotlib itself requires (its GIF writer); animation.py writes GIFs
+    "viz": (frozenset({"numpy"}), frozenset({"matplotlib", "PIL"}),
             frozenset({"core", "io", "robotarium", "studies", "viz"}), frozenset()),
 }
 #: Command-line front ends (``robotarium/cli_*.py``: the ``robotarium-agg info``, ``gains`` and

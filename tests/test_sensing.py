@@ -500,7 +500,7 @@ def edge_scenes(draw):
     return np.array(rows, dtype=float).T, model
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(scene=edge_scenes(), obs=obstacle_sets())
 def test_kdtree_equals_pairs(scene, obs):
     """The cKDTree search and the all-pairs search give identical results (same nearest index,

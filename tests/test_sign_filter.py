@@ -26,6 +26,9 @@ from robotarium_agg.core.tight_law import BLOCKED, CAUTION, TIGHT_PAPER_SCALE, T
 from robotarium_agg.studies.robustness import RobustnessRun, simulate
 
 G = TABLE_I_SIMULATION.replace(R_th=5.0)
+#: horizon [s] of the study-method rollouts here: the no-fault runs at N = 20 reach 90 %
+#: aggregation near 32 s (docs/data/robustness/results.csv), so half the study's 150 s suffices
+SHORT = 75.0
 
 
 def meas(theta_dot, in_fov, delta, inside=None):
@@ -225,11 +228,13 @@ def test_resume_into_caution_brakes_from_the_speed_before_the_block():
         SignFilter(near_hold_min_streak=0)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # study rollouts: CI runs it in the slow subset
 def test_confirmed_filter_without_fault_matches_the_plain_filter_closely():
     # no fault: invented detections are rare, so both filters aggregate alike (seed 0, N = 20)
-    a = simulate(RobustnessRun("none", 0.0, "ours_confirmed", 20, 0, 150.0))
-    b = simulate(RobustnessRun("none", 0.0, "ours_filtered", 20, 0, 150.0))
-    assert a == simulate(RobustnessRun("none", 0.0, "ours_confirmed", 20, 0, 150.0))
+    a = simulate(RobustnessRun("none", 0.0, "ours_confirmed", 20, 0, SHORT))
+    b = simulate(RobustnessRun("none", 0.0, "ours_filtered", 20, 0, SHORT))
+    assert a == simulate(RobustnessRun("none", 0.0, "ours_confirmed", 20, 0, SHORT))
     assert a["success"] == b["success"] == 1 and a["collisions"] == 0
     assert abs(a["t90_s"] - b["t90_s"]) <= 0.1 * b["t90_s"]
 
@@ -281,16 +286,18 @@ def test_bad_parameters_refused_by_name():
         check_filter(TIGHT_PAPER_SCALE, SignFilter(near_confirm_steps=5), G, 0.05)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # study rollouts: CI runs it in the slow subset
 def test_study_method_deterministic_and_close_to_ours_without_faults():
-    run = RobustnessRun("none", 0.0, "ours_filtered", 20, 0, duration=150.0)
+    run = RobustnessRun("none", 0.0, "ours_filtered", 20, 0, duration=SHORT)
     a, b = simulate(run), simulate(run)
     assert a == b
-    ours = simulate(RobustnessRun("none", 0.0, "ours", 20, 0, duration=150.0))
+    ours = simulate(RobustnessRun("none", 0.0, "ours", 20, 0, duration=SHORT))
     assert a["success"] == ours["success"] == 1 and a["collisions"] == 0
     assert a["compactness_ratio"] == pytest.approx(ours["compactness_ratio"], rel=0.25)
     assert abs(a["t90_s"] - ours["t90_s"]) <= 0.25 * ours["t90_s"]
     # and a fault run differs from the no-fault one (the filter sees the faulty bits)
-    assert simulate(RobustnessRun("flip_all", 0.1, "ours_filtered", 20, 0, 150.0)) != a
+    assert simulate(RobustnessRun("flip_all", 0.1, "ours_filtered", 20, 0, SHORT)) != a
 
 
 def test_rps_fault_run_refuses_an_unknown_method():

@@ -73,6 +73,8 @@ def test_process_pool_gives_the_same_table(serial_table, tmp_path):
     assert table(path) == serial_table
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # starts a Dask local cluster: CI runs it in the slow subset
 def test_dask_local_cluster_gives_the_same_table(serial_table, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     path = tmp_path / "d.csv"

@@ -204,6 +204,8 @@ def test_wall_theory_vs_rollout():
     assert lo < sim.min_obstacle_ever <= hi
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI runs it in the slow subset
 def test_determinism_and_tighter_than_paper():
     """Same seed -> same run; on 40 agents ours ends tighter than the paper's law."""
     from robotarium_agg.core.aggregation_metrics import compactness_ratio
@@ -266,6 +268,8 @@ def test_ring_hold_is_a_validated_bool():
     assert TightParams(0.75, 0.25, ring_hold=np.bool_(True)).ring_hold is True
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI runs it in the slow subset
 def test_ring_hold_rest_states_theory_vs_rollout():
     """Docstring, stability point 2: with the ring hold, an agent at rest inside R_th has a
     neighbour within d_b in its near cone.  Rollout: the ring scenario on the testbed gains

@@ -1,9 +1,14 @@
 """Animations of run logs: agents coloured by mode, the target ring and any obstacles.
 
 Reads a log directory (:func:`~robotarium_agg.io.runlog.load_log`), never a live simulator.  GIF is
-written with matplotlib's Pillow writer (Pillow comes with matplotlib); MP4 needs ``ffmpeg`` on
-the PATH and raises :class:`~robotarium_agg.core.errors.OptionError` naming the alternative when it is
-missing.  Command line::
+written with Pillow (it comes with matplotlib); MP4 needs ``ffmpeg`` on the PATH and raises
+:class:`~robotarium_agg.core.errors.OptionError` naming the alternative when it is missing.
+
+The frames are blitted: the figure (axes, ticks, ring, obstacles) is laid out and drawn once, and
+each frame restores that background and draws only the agents, the title and the legend over it,
+in the order a full redraw would (:func:`render_frames`; the same pixels as a full redraw,
+``tests/test_animation.py``).  A full redraw per frame re-ran the layout and every tick; blitted,
+a 200-agent GIF is written about 5x faster (``bench/bench_animation.py``).  Command line::
 
     python -m robotarium_agg.viz.animation LOGDIR out.gif [--fps 15] [--max-frames 300]
 """
@@ -13,8 +18,9 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +31,7 @@ from ..core.validate import positive_int
 from ..io.runlog import LoadedLog, load_log
 from .plots import MODE_COLORS, MODE_LABELS, _extent, _target, draw_obstacles, require_matplotlib
 
-__all__ = ["animate_log", "frame_indices", "main"]
+__all__ = ["animate_log", "frame_indices", "main", "render_frames"]
 
 
 def frame_indices(n_steps: int, max_frames: int) -> np.ndarray:
@@ -35,6 +41,63 @@ def frame_indices(n_steps: int, max_frames: int) -> np.ndarray:
     if n_steps <= max_frames:
         return np.arange(n_steps)
     return np.unique(np.linspace(0, n_steps - 1, max_frames).round().astype(int))
+
+
+def render_frames(fig: Any, dynamic: Sequence[Any], update: Callable[[int], object],
+                  n_frames: int) -> Iterator[np.ndarray]:
+    """RGBA frames (``(height, width, 4)`` uint8 arrays) of ``fig`` by blitting.
+
+    The figure is drawn once without the ``dynamic`` artists (they are marked animated), its layout
+    engine is then frozen, and for frame ``k``: the background is restored, ``update(k)`` moves
+    the artists and they are drawn over it in the order given.  Give ``dynamic`` in the order a
+    full redraw would draw them (ascending zorder) and each frame has the pixels of a full redraw.
+    Each yielded array is a copy (safe to keep).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    for a in dynamic:
+        a.set_animated(True)
+    canvas.draw()
+    fig.set_layout_engine("none")  # the layout of the first draw, for every frame
+    background = canvas.copy_from_bbox(fig.bbox)
+    for k in range(n_frames):
+        canvas.restore_region(background)
+        update(k)
+        for a in dynamic:
+            fig.draw_artist(a)
+        yield np.array(canvas.buffer_rgba())
+
+
+def _write_gif(frames: Iterator[np.ndarray], out: Path, fps: int) -> None:
+    """The frames as a looping GIF, as matplotlib's PillowWriter writes them."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+
+
+def _write_mp4(frames: Iterator[np.ndarray], out: Path, fps: int) -> None:
+    """The frames piped to ``ffmpeg`` as raw RGBA, encoded H.264 (yuv420p, even size)."""
+    first = next(frames)
+    h, w = first.shape[:2]
+    cmd = [str(shutil.which("ffmpeg")), "-loglevel", "error", "-y", "-f", "rawvideo",
+           "-pix_fmt", "rgba", "-s", f"{w}x{h}", "-framerate", str(fps), "-i", "pipe:",
+           "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-vcodec", "libx264", "-pix_fmt", "yuv420p",
+           str(out)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdin is not None
+    try:
+        proc.stdin.write(first.tobytes())
+        for f in frames:
+            proc.stdin.write(f.tobytes())
+    except BrokenPipeError:
+        pass  # ffmpeg stopped; its error is read below
+    finally:
+        proc.stdin.close()
+    err = proc.stderr.read().decode(errors="replace") if proc.stderr is not None else ""
+    if proc.wait() != 0:
+        raise OptionError(f"out: ffmpeg could not write {out.name!r}: {' '.join(err.split())}")
 
 
 def animate_log(log: LoadedLog | str | os.PathLike[str], out: str | os.PathLike[str], *,
@@ -58,7 +121,6 @@ def animate_log(log: LoadedLog | str | os.PathLike[str], out: str | os.PathLike[
         Scatter marker area [points^2].
     """
     require_matplotlib()
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle
@@ -95,24 +157,24 @@ def animate_log(log: LoadedLog | str | os.PathLike[str], out: str | os.PathLike[
     palette = np.array([MODE_COLORS[m] for m in sorted(MODE_COLORS)])
     scat = ax.scatter(poses[idx[0], 0], poses[idx[0], 1], s=marker_size, lw=0,
                       c=list(palette[np.clip(mode[idx[0]], 0, 2)]))
-    title = ax.set_title("")
-    ax.legend(handles=[Line2D([], [], color=MODE_COLORS[m], marker="o", ls="",
-                              label=MODE_LABELS[m]) for m in sorted(MODE_COLORS)],
-              loc="upper right", fontsize=8)
     n = poses.shape[2]
     name = lg.meta.get("experiment", "run")
+    # the longest title the run will show, so the first (layout) draw leaves room for it
+    title = ax.set_title(f"{name}: N = {n}, t = {float(np.max(np.abs(t[idx]))):6.1f} s")
+    legend = ax.legend(handles=[Line2D([], [], color=MODE_COLORS[m], marker="o", ls="",
+                                       label=MODE_LABELS[m]) for m in sorted(MODE_COLORS)],
+                       loc="upper right", fontsize=8)
 
-    def draw(k: int) -> tuple[Any, ...]:
+    def draw(k: int) -> None:
         i = idx[k]
         scat.set_offsets(np.column_stack([poses[i, 0], poses[i, 1]]))
         scat.set_color(list(palette[np.clip(mode[i], 0, 2)]))
         title.set_text(f"{name}: N = {n}, t = {float(t[i]):6.1f} s")
-        return scat, title
 
-    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps)
+    # a full redraw draws the agents (zorder 1), the title (3), then the legend (5)
+    frames = render_frames(fig, [scat, title, legend], draw, len(idx))
     out.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(out), writer=writer, dpi=dpi)
+    (_write_gif if suffix == ".gif" else _write_mp4)(frames, out, fps)
     return out
 
 
