@@ -91,6 +91,33 @@ def test_level_zero_is_the_no_fault_run() -> None:
         assert simulate(RobustnessRun(f, 0.0, "paper", 6, 1, duration=10.0)) == base
 
 
+def test_on_step_sees_every_step_and_leaves_the_run_unchanged() -> None:
+    """The trace hook: one record per control step, in order, with the true poses and the
+    commands sent; the metrics are those of the run without it."""
+    run = RobustnessRun("latency", 1.0, "ours", 6, 2, duration=4.0)
+    seen: list[tuple[int, tuple[int, ...], tuple[int, ...]]] = []
+    traced = simulate(run, on_step=lambda rec: seen.append(
+        (rec.step, rec.poses.shape, rec.sent.shape)))
+    assert traced == simulate(run)
+    assert [k for k, _, _ in seen] == list(range(round(4.0 / run.dt)))
+    assert {(p, c) for _, p, c in seen} == {((3, 6), (2, 6))}
+
+
+def test_latency_trace_reports_far_agents_and_their_turn_sign_changes() -> None:
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "latency_trace", Path(__file__).parents[1] / "experiments/robustness/latency_trace.py")
+    assert spec is not None and spec.loader is not None
+    lt = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lt)
+    text = lt.trace("ours", 1, 0, far=0.0, n=4, duration=30.0)  # every agent is "far" from 0 m
+    head, *agents = text.splitlines()
+    assert head.startswith("ours latency 1 seed 0: success ")
+    assert len(agents) == 4 and all("sign changes of u per step" in a for a in agents)
+
+
 def test_unknown_fault_or_method_refused() -> None:
     with pytest.raises(OptionError, match="fault"):
         simulate(RobustnessRun("gremlins", 0.1, "paper", 6, 0, duration=1.0))

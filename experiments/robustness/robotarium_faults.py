@@ -35,7 +35,7 @@ LEVELS: dict[str, tuple[float, ...]] = {
     "pose_position": (0.02, 0.1, 0.5),
     "pose_heading": (0.05, 0.2, 0.5),
     "actuation": (0.1, 0.3, 1.0),
-    "latency": (2.0, 10.0, 30.0),
+    "latency": (1.0, 2.0, 3.0, 10.0, 30.0),
     "dead": (0.05, 0.1, 0.2),
     "speed_spread": (0.2, 0.5),
 }

@@ -152,8 +152,13 @@ class RobustnessRun:
 
 
 def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
-             neighbour_skin: float | None = NEIGHBOUR_SKIN) -> dict[str, Any]:
+             neighbour_skin: float | None = NEIGHBOUR_SKIN,
+             on_step: Callable[[RunnerRecord], None] | None = None) -> dict[str, Any]:
     """Run one :class:`RobustnessRun`; returns its metrics (module docstring).
+
+    ``on_step``: called with every step's :class:`~robotarium_agg.core.runner.RunnerRecord`
+    (the true poses before the step and the commands sent), to trace a run; it does not change
+    the run (``experiments/robustness/latency_trace.py``).
 
     ``neighbour_skin``: above 150 agents the sensing (and a near sensor) take their pairs from
     neighbour lists with this relative skin, kept across steps
@@ -227,6 +232,8 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
     def after(rec: RunnerRecord) -> None:
         mn = rec.decision.min_pair if truth else _pair_check(rec.poses[:2], d_phi)[0]
         observe(rec.step, rec.poses, mn)
+        if on_step is not None:
+            on_step(rec)
 
     runner.run(steps, callback=after)
     poses = world.get_poses()
