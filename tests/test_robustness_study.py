@@ -216,6 +216,25 @@ def test_curves_keep_one_colour_per_method_and_a_legend_of_all(tmp_path, monkeyp
         assert sorted(t.get_text() for t in fig.legends[0].get_texts()) == ["ours", "paper"]
 
 
+@pytest.mark.parametrize(("lo", "hi", "labels"), [(2.7, 35.0, {"5", "10", "20"}),
+                                                   (3.0, 900.0, {"10", "100"})])
+def test_log_axes_are_labelled_with_plain_numbers(lo: float, hi: float, labels: set[str]) -> None:
+    """No crowded 'a x 10^b' minor labels on a narrow log axis (compactness-ratio panels)."""
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+
+    from robotarium_agg.studies.robustness import _log_axis
+    ax = Figure().add_subplot()
+    ax.plot([0, 1], [lo, hi])
+    _log_axis(ax)
+    ax.figure.canvas.draw()
+    lo_v, hi_v = ax.get_ylim()
+    shown = {t.get_text() for t in ax.get_yticklabels() if lo_v <= t.get_position()[1] <= hi_v}
+    minor = {t.get_text() for t in ax.yaxis.get_minorticklabels()} - {""}
+    assert labels <= shown and not minor
+    assert all("times" not in x and "^" not in x for x in shown)
+
+
 def test_only_levels_runs_a_subset_of_each_faults_levels() -> None:
     cfg = RobustnessConfig(("cone_false_negative", "dead"), ("ours_filtered",), (8,), (0,), 1.0,
                            only_levels=(0.05, 0.1))

@@ -479,7 +479,7 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                         ax.axhline(0.9, color="k", lw=0.8, ls="--")
                     ax.set_ylim(-0.05, 1.05)
                 elif col == "compactness_ratio":
-                    ax.set_yscale("log")
+                    _log_axis(ax)
                 ax.set_title(f, fontsize=9)
                 ax.set_xlabel(FAULTS[f].unit, fontsize=8)
                 ax.set_ylabel(label, fontsize=8)
@@ -502,6 +502,20 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
             plt.close(fig)
             out.append(p)
     return out
+
+
+def _log_axis(ax: Any) -> None:
+    """A log y axis labelled with plain numbers (3, 10, 20, not 3 x 10^0): the minor ticks stay
+    unlabelled, and an axis spanning less than two decades gets majors at 1, 2 and 5 per decade
+    so that it still carries at least two labels."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.set_yscale("log")
+    lo, hi = ax.get_ylim()
+    if hi / lo < 100.0:
+        ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def _lv(x: float | None) -> str:
