@@ -358,16 +358,27 @@ def _ok(rows: Sequence[Mapping[str, str]]) -> list[Mapping[str, str]]:
     return [r for r in rows if r["status"] == "ok"]
 
 
+class _Curves:
+    """The ok rows indexed once by (fault, method, N): :func:`points` for every curve of a
+    report without re-reading all rows per curve."""
+
+    def __init__(self, rows: Sequence[Mapping[str, str]]) -> None:
+        self._by: dict[tuple[str, str, int], list[Mapping[str, str]]] = {}
+        for r in _ok(rows):
+            self._by.setdefault((r["fault"], r["method"], int(r["n"])), []).append(r)
+
+    def points(self, fault: str, method: str, n: int) -> dict[float, list[Mapping[str, str]]]:
+        out: dict[float, list[Mapping[str, str]]] = {}
+        for f in (NONE, fault) if fault != NONE else (NONE,):
+            for r in self._by.get((f, method, n), ()):
+                out.setdefault(float(r["level"]), []).append(r)
+        return dict(sorted(out.items()))
+
+
 def points(rows: Sequence[Mapping[str, str]], fault: str, method: str, n: int
            ) -> dict[float, list[Mapping[str, str]]]:
     """``level -> rows`` of one curve; the no-fault rows are its level 0."""
-    out: dict[float, list[Mapping[str, str]]] = {}
-    for r in _ok(rows):
-        if r["method"] != method or int(r["n"]) != n:
-            continue
-        if r["fault"] == fault or r["fault"] == NONE:
-            out.setdefault(float(r["level"]), []).append(r)
-    return dict(sorted(out.items()))
+    return _Curves(rows).points(fault, method, n)
 
 
 def _col(rs: Sequence[Mapping[str, str]], c: str) -> np.ndarray:
@@ -384,12 +395,13 @@ def breaking_points(rows: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
     something where the no-fault success rate is already below 90 %).  ``seeds``: the smallest seed count over the levels.
     """
     ok = _ok(rows)
+    curves = _Curves(ok)
     combos = sorted({(r["method"], int(r["n"])) for r in ok})
     faults = [f for f in FAULTS if any(r["fault"] == f for r in ok)]
     out = []
     for m, n in combos:
         for f in faults:
-            pts = points(ok, f, m, n)
+            pts = curves.points(f, m, n)
             if not any(lv != 0.0 for lv in pts):  # this fault did not run at this N
                 continue
             rate = {lv: float(_col(rs, "success").mean()) for lv, rs in pts.items()}
@@ -426,6 +438,7 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
     from ..core.optional import optional_import
     plt = optional_import("matplotlib.pyplot", extra="viz", needed_by="study figures")
     ok = _ok(rows)
+    curves = _Curves(ok)
     out: list[Path] = []
     # a method tagged "name@commit" is an earlier version kept in the CSV for the record; the
     # figures draw the current methods only
@@ -446,9 +459,9 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
             for ax, f in zip(axes.flat, faults):
                 # one x position per level run by any method in this panel (methods may have
                 # run different subsets of the levels)
-                grid = sorted({lv for m in methods for lv in points(ok, f, m, n)})
+                grid = sorted({lv for m in methods for lv in curves.points(f, m, n)})
                 for m in methods:
-                    pts = points(ok, f, m, n)
+                    pts = curves.points(f, m, n)
                     if not any(lv != 0.0 for lv in pts):  # this method did not run this fault
                         continue
                     lv = np.array(list(pts))
@@ -538,19 +551,20 @@ def goals(rows: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
     """The issue's three goals per method and N (only where the needed levels ran)."""
     out = []
     ok = _ok(rows)
+    curves = _Curves(ok)
     for m, n in sorted({(r["method"], int(r["n"])) for r in ok}):
-        fn = points(ok, "cone_false_negative", m, n)
+        fn = curves.points("cone_false_negative", m, n)
         runs = [r for lv, rs in fn.items() if lv <= 0.05 for r in rs]
         if any(lv >= 0.05 for lv in fn):
             c = int(sum(int(r["collisions"]) > 0 for r in runs))
             out.append({"method": m, "n": n, "goal": "zero collisions up to 5 % in-cone FN",
                         "value": f"{c} of {len(runs)} runs collide", "met": c == 0})
-        fl = points(ok, "flip_all", m, n)
+        fl = curves.points("flip_all", m, n)
         if 0.0 in fl and 0.1 in fl:
             r = float(np.median(_col(fl[0.1], "t90_s")) / np.median(_col(fl[0.0], "t90_s")))
             out.append({"method": m, "n": n, "goal": "t90 at most doubled at 10 % flips (all bits)",
                         "value": f"median t90 x {r:.2f}", "met": r <= 2.0})
-        dd = points(ok, "dead", m, n)
+        dd = curves.points("dead", m, n)
         if 0.1 in dd:
             s = float(_col(dd[0.1], "success").mean())
             out.append({"method": m, "n": n, "goal": "success >= 90 % with 10 % dead",
@@ -567,12 +581,13 @@ def seed_coverage(rows: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
     needs to weigh a breaking point: a level run with 9 seeds cannot show a 90 % rate.
     """
     ok = _ok(rows)
+    curves = _Curves(ok)
     out: list[dict[str, Any]] = []
     for m, n in sorted({(r["method"], int(r["n"])) for r in ok}):
         groups: dict[tuple[Any, ...], list[str]] = {}
         base = sum(r["fault"] == NONE and r["method"] == m and int(r["n"]) == n for r in ok)
         for f in FAULTS:
-            pts = points(ok, f, m, n)
+            pts = curves.points(f, m, n)
             lv = tuple(v for v in pts if v != 0.0)
             if not lv:
                 continue
