@@ -13,8 +13,22 @@ python -m pip install -q --upgrade pip
 python -m pip install -q -e ".[dev]"
 
 python -c "import robotarium_agg, sys; print('robotarium-agg', robotarium_agg.__version__, 'on Python', sys.version.split()[0])"
+# numba's kernels (the simulator's and the dense barrier's) compiled into numba's on-disk cache
+# on the second core while ruff and mypy run on the first, so the pytest workers load them
+# instead of each compiling them (about 14 s of a fresh clone's suite otherwise)
+python - <<'WARM' &
+import numpy as np
+from robotarium_agg.baselines.barrier import SparseBarrier
+from robotarium_agg.sim import numba_path
+numba_path.warm_up()
+g = np.mgrid[0:7, 0:7].reshape(2, -1) * 0.3 - 0.9
+for kw in ({}, {"boundary": (-1.6, 1.6, -1.0, 1.0)}):
+    SparseBarrier(solver="dense_active_set", backend="numba", v_max=0.2, **kw)(g, -0.2 * g)
+WARM
+warm=$!
 ruff check robotarium_agg tests bench experiments hardware
 mypy
+wait "$warm" || echo "numba warm-up failed: the tests compile the kernels on first use"
 
 export MPLBACKEND=Agg
 # Byte-code caches on (some machines set PYTHONDONTWRITEBYTECODE): the package is compiled once
