@@ -27,41 +27,38 @@ def _log(steps: int = 8, n: int = 12) -> LoadedLog:
     return LoadedLog(meta=meta, arrays={"t": t, "poses": poses, "mode": mode})
 
 
-def _figure():
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle
-
-    fig = Figure(figsize=(3.0, 3.0), dpi=60, layout="constrained")
-    ax = fig.add_subplot()
-    ax.set_xlim(-5, 5)
-    ax.set_ylim(-5, 5)
-    ax.add_patch(Circle((0.0, 0.0), 2.0, fill=False, ls="--"))
-    scat = ax.scatter([0.0, 1.0, 3.9], [0.0, 1.0, 3.9], s=40, lw=0)
-    title = ax.set_title("t = 000.0 s")
-    legend = ax.legend(handles=[Line2D([], [], marker="o", ls="", label="agents")],
-                       loc="upper right")
-    return fig, scat, title, legend
+def _overlapping_log() -> LoadedLog:
+    """Agents on the target's "+", on the axes' edge and under the legend, a polyline and a
+    disc obstacle: every artist a blitted frame must redraw over the agents is overlapped."""
+    steps, n = 3, 6
+    base = np.array([[0.5, 0.5, -4.0, 4.0, 0.0, -2.0], [-0.5, -0.5, -4.0, 4.0, 2.0, 1.0],
+                     np.zeros(n)])
+    poses = np.stack([base + 0.05 * k for k in range(steps)])
+    lg = _log(steps=steps, n=n)
+    lg.arrays["poses"] = poses
+    lg.meta["obstacles"] = [{"type": "polyline", "points": [[-3.0, 2.0], [3.0, 2.0]],
+                             "closed": False},
+                            {"type": "circle", "center": [-2.0, 1.0], "radius": 0.5}]
+    return lg
 
 
-def test_blitted_frames_are_pixel_equal_to_full_redraws():
-    """Each frame restores the once-drawn background and draws the agents, the title and the
-    legend over it: the same pixels as drawing the whole figure again (agents under the legend
-    included: one of them sits at the legend's corner)."""
-    fig, scat, title, legend = _figure()
-    pts = [np.array([[0.0, 0.0], [1.0, 1.0], [3.9, 3.9]]) + 0.3 * k for k in range(3)]
+@pytest.mark.parametrize("log", [_log, _overlapping_log])
+def test_blitted_frames_are_pixel_equal_to_full_redraws(log):
+    """Each frame restores the once-drawn background and draws the agents and what a full redraw
+    draws after them (the "+", polyline obstacles, spines, title, legend): the same pixels as
+    drawing the whole figure again, where agents sit on the "+", a spine and the legend."""
+    from robotarium_agg.viz.animation import _figure, frame_indices
 
-    def update(k: int) -> None:
-        scat.set_offsets(pts[k])
-        title.set_text(f"t = {k:5.1f} s")
-
-    frames = list(render_frames(fig, [scat, title, legend], update, 3))
-    assert len(frames) == 3 and frames[0].dtype == np.uint8 and frames[0].shape[2] == 4
-    assert not np.array_equal(frames[0], frames[1])  # the agents moved
-    for a in (scat, title, legend):
+    lg = log()
+    idx = frame_indices(len(lg["t"]), 300)
+    fig, dynamic, draw = _figure(lg, idx, 60, 40.0)
+    frames = list(render_frames(fig, dynamic, draw, len(idx)))
+    assert len(frames) == len(idx) and frames[0].dtype == np.uint8 and frames[0].shape[2] == 4
+    assert not np.array_equal(frames[0], frames[-1])  # the agents moved
+    for a in dynamic:
         a.set_animated(False)
-    for k in range(3):
-        update(k)
+    for k in range(len(idx)):
+        draw(k)
         fig.canvas.draw()
         np.testing.assert_array_equal(frames[k], np.asarray(fig.canvas.buffer_rgba()))
 
@@ -94,6 +91,29 @@ def test_mp4_is_written_by_ffmpeg(tmp_path: Path):
     out = animate_log(_log(steps=6), tmp_path / "run.mp4", dpi=61)  # odd pixel size: padded
     assert out.stat().st_size > 1000
     assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+
+
+def test_a_failing_ffmpeg_is_a_typed_error_and_leaves_no_partial_file(tmp_path: Path,
+                                                                      monkeypatch):
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\ncat > /dev/null\necho 'Unknown encoder h264' >&2\n"
+                    "echo partial > \"$(eval echo \\${$#})\"\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
+    out = tmp_path / "run.mp4"
+    with pytest.raises(OptionError, match=r"ffmpeg could not write 'run\.mp4' \(exit 1\): "
+                                          r"Unknown encoder h264"):
+        animate_log(_log(steps=4), out)
+    assert not out.exists()
+
+
+def test_no_frames_is_refused_by_the_writers(tmp_path: Path):
+    from robotarium_agg.core.errors import ValueRangeError
+    from robotarium_agg.viz.animation import _write_gif
+
+    with pytest.raises(ValueRangeError, match="frames: expected at least one frame"):
+        _write_gif(iter([]), tmp_path / "a.gif", 10)
 
 
 def test_mp4_without_ffmpeg_names_the_alternative(tmp_path: Path, monkeypatch):

@@ -111,7 +111,8 @@ def test_barrier_solved_every_step(small):
 @pytest.mark.ci_slow  # four methods rolled out: CI runs it in the slow subset
 def test_gazi_passino_sparse_swarm_keeps_its_distance(small):
     """N = 30 spawned 20-35 m out: [11] keeps every pair apart. Measured (seed 7): 0 pair-steps
-    below d_phi, closest pair 1.017 m (``python -m pytest tests/test_comparison.py``)."""
+    below d_phi, closest pair 1.017 m (``python -m pytest -m "slow and ci_slow"
+    tests/test_comparison.py``)."""
     spec, _, runs = small
     s = summarize_run(runs["gazi_passino"], spec)
     assert s["collision_pair_steps"] == 0 and s["distinct_colliding_pairs"] == 0

@@ -115,7 +115,11 @@ def test_latency_trace_reports_far_agents_and_their_turn_sign_changes() -> None:
     text = lt.trace("ours", 1, 0, far=0.0, n=4, duration=30.0)  # every agent is "far" from 0 m
     head, *agents = text.splitlines()
     assert head.startswith("ours latency 1 seed 0: success ")
-    assert len(agents) == 4 and all("sign changes of u per step" in a for a in agents)
+    assert len(agents) == 4 and all(" m at 30 s, " in a for a in agents)  # a 30 s run: its end
+    import re
+    flips = [float(re.search(r"sign changes of u per step ([0-9.]+)", a).group(1))  # type: ignore[union-attr]
+             for a in agents]
+    assert all(0.0 <= f <= 1.0 for f in flips)
 
 
 def test_unknown_fault_or_method_refused() -> None:

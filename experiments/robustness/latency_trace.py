@@ -6,9 +6,9 @@
 The study's run (``robotarium_agg.studies.robustness.simulate``, N = 20, 150 s, dt = 0.05 s)
 with its ``on_step`` hook. For every run it prints the study's verdict (success, collisions,
 largest-cluster fraction) and, for each agent that ends more than ``--far`` metres from the
-target, its distance at 50 s and at the end and, over the last 20 s, how often its turn rate
-changes sign from one step to the next (1.0: every step, a period-2 zigzag), its mean |u| and
-its mean speed. docs/robustness.md section 3 ("Latency of one step...") reads these lines.
+target, its distance at 50 s (or at the end of a shorter run) and at the end and, over the last
+20 s, how often its turn rate changes sign from one step to the next (1.0: every step, a period-2
+zigzag; a step with u = 0 does not count), its mean |u| and its mean speed. docs/robustness.md section 3 ("Latency of one step...") reads these lines.
 """
 
 from __future__ import annotations
@@ -32,16 +32,20 @@ def trace(method: str, latency: int, seed: int, far: float, n: int = 20,
         sent.append(np.array(rec.sent))
 
     fault = "latency" if latency else "none"
-    m = simulate(RobustnessRun(fault, float(latency), method, n, seed, duration), on_step=keep)
+    run = RobustnessRun(fault, float(latency), method, n, seed, duration)
+    m = simulate(run, on_step=keep)
     p, u = np.array(poses), np.array(sent)            # (steps, 2, N), (steps, 2, N)
     d = np.hypot(p[:, 0], p[:, 1])                     # distance to the target (0, 0) [m]
-    last = slice(len(d) - round(20.0 / 0.05), len(d))
+    mid = min(round(50.0 / run.dt), len(d) - 1)        # the step at 50 s (or the last one)
+    last = slice(max(0, len(d) - round(20.0 / run.dt)), len(d))
     lines = [f"{method} latency {latency} seed {seed}: success {m['success']}, "
              f"collisions {m['collisions']}, largest cluster {m['largest_cluster_fraction']:.2f}"]
     for i in np.flatnonzero(d[-1] > far):
         w = u[last, 1, i]
-        flips = float(np.mean(np.sign(w[1:]) != np.sign(w[:-1])))
-        lines.append(f"  agent {i}: {d[min(1000, len(d) - 1), i]:.1f} m at 50 s, "
+        s = np.sign(w)
+        # a change between the two signs (a step with u = 0 is not counted as one)
+        flips = float(np.mean((s[1:] * s[:-1]) < 0))
+        lines.append(f"  agent {i}: {d[mid, i]:.1f} m at {mid * run.dt:.0f} s, "
                      f"{d[-1, i]:.1f} m at the end; last 20 s: sign changes of u per step "
                      f"{flips:.2f}, mean |u| {np.abs(w).mean():.2f} rad/s, mean v "
                      f"{u[last, 0, i].mean():.2f} m/s")

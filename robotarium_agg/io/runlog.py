@@ -182,7 +182,8 @@ def load_log(directory: str | os.PathLike[str], *, prefix: str = "") -> LoadedLo
 
     for path in sorted(d.glob(f"{prefix}chunk_[0-9][0-9][0-9][0-9][0-9].npz")):
         try:
-            with np.load(path, allow_pickle=False) as z:
+            # our own handle: np.load(path) leaves its file open when the zip is unreadable
+            with path.open("rb") as fh, np.load(fh, allow_pickle=False) as z:
                 chunk = {k: z[k] for k in z.files}
         except Exception as exc:  # zipfile.BadZipFile, EOFError, ValueError, OSError, ...
             skip(path, f"unreadable, {type(exc).__name__}: {exc}")

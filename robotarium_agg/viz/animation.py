@@ -5,8 +5,9 @@ written with Pillow (it comes with matplotlib); MP4 needs ``ffmpeg`` on the PATH
 :class:`~robotarium_agg.core.errors.OptionError` naming the alternative when it is missing.
 
 The frames are blitted: the figure (axes, ticks, ring, obstacles) is laid out and drawn once, and
-each frame restores that background and draws only the agents, the title and the legend over it,
-in the order a full redraw would (:func:`render_frames`; the same pixels as a full redraw,
+each frame restores that background and draws the agents and everything a full redraw draws
+after them (the target's "+", line obstacles, the spines, the title, the legend) over it, in the
+same order (:func:`render_frames`; the same pixels as a full redraw of the figure,
 ``tests/test_animation.py``).  A full redraw per frame re-ran the layout and every tick; blitted,
 a 200-agent GIF is written about 5x faster (``bench/bench_animation.py``).  Command line::
 
@@ -16,17 +17,19 @@ a 200-agent GIF is written about 5x faster (``bench/bench_animation.py``).  Comm
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..core.errors import AggError, OptionError
+from ..core.errors import AggError, OptionError, ValueRangeError
 from ..core.validate import positive_int
 from ..io.runlog import LoadedLog, load_log
 from .plots import MODE_COLORS, MODE_LABELS, _extent, _target, draw_obstacles, require_matplotlib
@@ -74,30 +77,107 @@ def _write_gif(frames: Iterator[np.ndarray], out: Path, fps: int) -> None:
     from PIL import Image
 
     images = [Image.fromarray(f) for f in frames]
+    if not images:
+        raise ValueRangeError("frames: expected at least one frame, got none")
     images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
 
 
 def _write_mp4(frames: Iterator[np.ndarray], out: Path, fps: int) -> None:
-    """The frames piped to ``ffmpeg`` as raw RGBA, encoded H.264 (yuv420p, even size)."""
-    first = next(frames)
+    """The frames piped to ``ffmpeg`` as raw RGBA, encoded H.264 (yuv420p, even size).
+
+    ffmpeg's messages go to a temporary file (a full pipe could block it); if a frame or
+    ffmpeg fails, ffmpeg is stopped and the partial ``out`` removed."""
+    first = next(frames, None)
+    if first is None:
+        raise ValueRangeError("frames: expected at least one frame, got none")
     h, w = first.shape[:2]
     cmd = [str(shutil.which("ffmpeg")), "-loglevel", "error", "-y", "-f", "rawvideo",
            "-pix_fmt", "rgba", "-s", f"{w}x{h}", "-framerate", str(fps), "-i", "pipe:",
-           "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-vcodec", "libx264", "-pix_fmt", "yuv420p",
+           "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-vcodec", "h264", "-pix_fmt", "yuv420p",
            str(out)]
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert proc.stdin is not None
-    try:
-        proc.stdin.write(first.tobytes())
-        for f in frames:
-            proc.stdin.write(f.tobytes())
-    except BrokenPipeError:
-        pass  # ffmpeg stopped; its error is read below
-    finally:
-        proc.stdin.close()
-    err = proc.stderr.read().decode(errors="replace") if proc.stderr is not None else ""
-    if proc.wait() != 0:
-        raise OptionError(f"out: ffmpeg could not write {out.name!r}: {' '.join(err.split())}")
+    with tempfile.TemporaryFile() as err, \
+            subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=err) as proc:
+        assert proc.stdin is not None
+        try:
+            try:
+                proc.stdin.write(first.tobytes())
+                for f in frames:
+                    proc.stdin.write(f.tobytes())
+            except BrokenPipeError:
+                pass  # ffmpeg stopped; its exit status and messages say why
+            finally:
+                with contextlib.suppress(BrokenPipeError):
+                    proc.stdin.close()
+            rc = proc.wait()
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            out.unlink(missing_ok=True)
+            raise
+        if rc != 0:
+            err.seek(0)
+            msg = " ".join(err.read().decode(errors="replace").split())
+            out.unlink(missing_ok=True)
+            raise OptionError(f"out: ffmpeg could not write {out.name!r} (exit {rc}): {msg}")
+
+
+def _figure(lg: LoadedLog, idx: np.ndarray, dpi: int, marker_size: float
+            ) -> tuple[Any, list[Any], Callable[[int], None]]:
+    """The animation's figure, its per-frame artists in full-redraw order, and the update of
+    frame ``k`` (logged step ``idx[k]``)."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    poses, mode, t = lg["poses"], lg["mode"], lg["t"]
+    ox, oy = _target(lg)
+    r_th = float(lg.meta.get("gains", {}).get("R_th", 0.0))
+    fig = Figure(figsize=(6.0, 6.0), dpi=dpi, layout="constrained")
+    ax = fig.add_subplot()
+    ext = _extent(poses[idx], (ox, oy))
+    cx, cy = (ext[0] + ext[1]) / 2, (ext[2] + ext[3]) / 2
+    half = max(ext[1] - ext[0], ext[3] - ext[2]) / 2
+    ax.set_xlim(cx - half, cx + half)
+    ax.set_ylim(cy - half, cy + half)
+    ax.set_aspect("equal")
+    draw_obstacles(ax, lg.meta.get("obstacles", []))
+    if r_th > 0:
+        ax.add_patch(Circle((ox, oy), r_th, fill=False, ec="k", lw=1.0, ls="--"))
+    ax.plot([ox], [oy], "k+", ms=8)
+    palette = np.array([MODE_COLORS[m] for m in sorted(MODE_COLORS)])
+    scat = ax.scatter(poses[idx[0], 0], poses[idx[0], 1], s=marker_size, lw=0,
+                      c=list(palette[np.clip(mode[idx[0]], 0, 2)]))
+    n = poses.shape[2]
+    name = lg.meta.get("experiment", "run")
+    # the longest title the run will show, so the first (layout) draw leaves room for it
+    title = ax.set_title(f"{name}: N = {n}, t = {float(np.max(np.abs(t[idx]))):6.1f} s")
+    ax.legend(handles=[Line2D([], [], color=MODE_COLORS[m], marker="o", ls="",
+                                       label=MODE_LABELS[m]) for m in sorted(MODE_COLORS)],
+                       loc="upper right", fontsize=8)
+
+    def draw(k: int) -> None:
+        i = idx[k]
+        scat.set_offsets(np.column_stack([poses[i, 0], poses[i, 1]]))
+        scat.set_color(list(palette[np.clip(mode[i], 0, 2)]))
+        title.set_text(f"{name}: N = {n}, t = {float(t[i]):6.1f} s")
+
+    return fig, [scat, *_drawn_after(ax, scat)], draw
+
+
+def _drawn_after(ax: Any, artist: Any) -> list[Any]:
+    """The axes' children a full redraw draws after ``artist``, in that order (ascending zorder,
+    ties in child order: the target's "+", polyline obstacles, the spines, the title, the
+    legend).  The x and y axes are left out: their ticks and labels lie outside the axes, where
+    ``artist`` (clipped to the axes) never draws."""
+    from matplotlib.axis import Axis
+
+    kids = ax.get_children()
+    at = next(i for i, a in enumerate(kids) if a is artist)
+    z = artist.get_zorder()
+    later = [a for i, a in enumerate(kids)
+             if a is not artist and a is not ax.patch and not isinstance(a, Axis)
+             and (a.get_zorder() > z or (a.get_zorder() == z and i > at))]
+    return sorted(later, key=lambda a: a.get_zorder())
 
 
 def animate_log(log: LoadedLog | str | os.PathLike[str], out: str | os.PathLike[str], *,
@@ -121,10 +201,6 @@ def animate_log(log: LoadedLog | str | os.PathLike[str], out: str | os.PathLike[
         Scatter marker area [points^2].
     """
     require_matplotlib()
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle
-
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in (".gif", ".mp4"):
@@ -138,41 +214,8 @@ def animate_log(log: LoadedLog | str | os.PathLike[str], out: str | os.PathLike[
             raise OptionError(f"log: expected a run log with field {f!r}")
     fps = positive_int(fps, "fps")
     idx = frame_indices(len(lg["t"]), max_frames)
-    poses, mode, t = lg["poses"], lg["mode"], lg["t"]
-    ox, oy = _target(lg)
-    r_th = float(lg.meta.get("gains", {}).get("R_th", 0.0))
-
-    fig = Figure(figsize=(6.0, 6.0), dpi=dpi, layout="constrained")
-    ax = fig.add_subplot()
-    ext = _extent(poses[idx], (ox, oy))
-    cx, cy = (ext[0] + ext[1]) / 2, (ext[2] + ext[3]) / 2
-    half = max(ext[1] - ext[0], ext[3] - ext[2]) / 2
-    ax.set_xlim(cx - half, cx + half)
-    ax.set_ylim(cy - half, cy + half)
-    ax.set_aspect("equal")
-    draw_obstacles(ax, lg.meta.get("obstacles", []))
-    if r_th > 0:
-        ax.add_patch(Circle((ox, oy), r_th, fill=False, ec="k", lw=1.0, ls="--"))
-    ax.plot([ox], [oy], "k+", ms=8)
-    palette = np.array([MODE_COLORS[m] for m in sorted(MODE_COLORS)])
-    scat = ax.scatter(poses[idx[0], 0], poses[idx[0], 1], s=marker_size, lw=0,
-                      c=list(palette[np.clip(mode[idx[0]], 0, 2)]))
-    n = poses.shape[2]
-    name = lg.meta.get("experiment", "run")
-    # the longest title the run will show, so the first (layout) draw leaves room for it
-    title = ax.set_title(f"{name}: N = {n}, t = {float(np.max(np.abs(t[idx]))):6.1f} s")
-    legend = ax.legend(handles=[Line2D([], [], color=MODE_COLORS[m], marker="o", ls="",
-                                       label=MODE_LABELS[m]) for m in sorted(MODE_COLORS)],
-                       loc="upper right", fontsize=8)
-
-    def draw(k: int) -> None:
-        i = idx[k]
-        scat.set_offsets(np.column_stack([poses[i, 0], poses[i, 1]]))
-        scat.set_color(list(palette[np.clip(mode[i], 0, 2)]))
-        title.set_text(f"{name}: N = {n}, t = {float(t[i]):6.1f} s")
-
-    # a full redraw draws the agents (zorder 1), the title (3), then the legend (5)
-    frames = render_frames(fig, [scat, title, legend], draw, len(idx))
+    fig, dynamic, draw = _figure(lg, idx, dpi, marker_size)
+    frames = render_frames(fig, dynamic, draw, len(idx))
     out.parent.mkdir(parents=True, exist_ok=True)
     (_write_gif if suffix == ".gif" else _write_mp4)(frames, out, fps)
     return out
