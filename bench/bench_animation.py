@@ -2,8 +2,8 @@
 
     python bench/bench_animation.py [--n 200] [--frames 120] [--repeat 2]
 
-A synthetic log of N agents spiralling in; both sides write the same figure (6 in at 80 dpi, the
-ring, the legend, a title per frame) to a GIF with Pillow:
+A synthetic log of N agents spiralling in; both sides write ``animate_log``'s figure (6 in at
+80 dpi, the ring, the legend, a title per frame) to a GIF with Pillow:
 
 * ``full``: matplotlib's ``FuncAnimation`` saved with ``PillowWriter``, which lays the figure
   out and redraws all of it for every frame (the method before blitting);
@@ -11,8 +11,9 @@ ring, the legend, a title per frame) to a GIF with Pillow:
   agents, title and legend drawn over it per frame).
 
 Alternating, ``--repeat`` times each, in this process; prints the medians, the ratio, and
-whether the two files' frames differ (the full redraw re-runs the layout per frame, so a title
-of another width can move the axes by a pixel: compared, not asserted).  Measured numbers are
+how many of the two files' frames differ (the full redraw re-runs the layout per frame, around
+a title of another width than the one the blitted layout was made with: compared, not
+asserted).  Measured numbers are
 printed, never asserted.
 """
 
@@ -28,8 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from robotarium_agg.io.runlog import LoadedLog
-from robotarium_agg.viz.animation import animate_log, frame_indices
-from robotarium_agg.viz.plots import MODE_COLORS, MODE_LABELS, _extent
+from robotarium_agg.viz.animation import _figure, animate_log, frame_indices
 
 
 def synthetic_log(n: int, steps: int) -> LoadedLog:
@@ -47,38 +47,12 @@ def synthetic_log(n: int, steps: int) -> LoadedLog:
 
 
 def full_redraw(lg: LoadedLog, out: Path, fps: int = 15, dpi: int = 80) -> None:
-    """The same figure written the way a FuncAnimation + PillowWriter save does it."""
+    """``animate_log``'s own figure written the way a FuncAnimation + PillowWriter save does it:
+    the layout and every artist redrawn for each frame."""
     from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle
 
-    poses, mode, t = lg["poses"], lg["mode"], lg["t"]
-    idx = frame_indices(len(t), 10**9)
-    fig = Figure(figsize=(6.0, 6.0), dpi=dpi, layout="constrained")
-    ax = fig.add_subplot()
-    ext = _extent(poses[idx], (0.0, 0.0))  # the limits animate_log sets
-    cx, cy = (ext[0] + ext[1]) / 2, (ext[2] + ext[3]) / 2
-    half = max(ext[1] - ext[0], ext[3] - ext[2]) / 2
-    ax.set_xlim(cx - half, cx + half)
-    ax.set_ylim(cy - half, cy + half)
-    ax.set_aspect("equal")
-    ax.add_patch(Circle((0.0, 0.0), 5.0, fill=False, ec="k", lw=1.0, ls="--"))
-    ax.plot([0.0], [0.0], "k+", ms=8)
-    palette = np.array([MODE_COLORS[m] for m in sorted(MODE_COLORS)])
-    scat = ax.scatter(poses[0, 0], poses[0, 1], s=6.0, lw=0, c=list(palette[mode[0]]))
-    title = ax.set_title("")
-    ax.legend(handles=[Line2D([], [], color=MODE_COLORS[m], marker="o", ls="",
-                              label=MODE_LABELS[m]) for m in sorted(MODE_COLORS)],
-              loc="upper right", fontsize=8)
-    n = poses.shape[2]
-
-    def draw(k: int) -> None:
-        i = idx[k]
-        scat.set_offsets(np.column_stack([poses[i, 0], poses[i, 1]]))
-        scat.set_color(list(palette[mode[i]]))
-        title.set_text(f"bench: N = {n}, t = {float(t[i]):6.1f} s")
-
+    idx = frame_indices(len(lg["t"]), 10**9)
+    fig, _, draw = _figure(lg, idx, dpi, 6.0)
     FuncAnimation(fig, draw, frames=len(idx), blit=False).save(
         str(out), writer=PillowWriter(fps=fps), dpi=dpi)
 

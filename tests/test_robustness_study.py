@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import replace
+from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -23,6 +26,16 @@ from robotarium_agg.studies.robustness import (
     seed_coverage_table,
     simulate,
 )
+
+
+def _experiment(name: str) -> ModuleType:
+    """``experiments/robustness/<name>.py`` loaded as a module (experiments/ is no package)."""
+    spec = importlib.util.spec_from_file_location(
+        name, Path(__file__).parents[1] / "experiments" / "robustness" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def test_cli_names_are_the_study_faults_and_every_kind_has_six_levels() -> None:
@@ -104,14 +117,7 @@ def test_on_step_sees_every_step_and_leaves_the_run_unchanged() -> None:
 
 
 def test_latency_trace_reports_far_agents_and_their_turn_sign_changes() -> None:
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "latency_trace", Path(__file__).parents[1] / "experiments/robustness/latency_trace.py")
-    assert spec is not None and spec.loader is not None
-    lt = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(lt)
+    lt = _experiment("latency_trace")
     text = lt.trace("ours", 1, 0, far=0.0, n=4, duration=30.0)  # every agent is "far" from 0 m
     head, *agents = text.splitlines()
     assert head.startswith("ours latency 1 seed 0: success ")
@@ -251,14 +257,7 @@ def test_only_levels_runs_a_subset_of_each_faults_levels() -> None:
 
 def test_rerun_rows_confirms_the_csv_and_catches_a_changed_metric(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     import csv
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "rerun_rows", Path(__file__).parents[1] / "experiments/robustness/rerun_rows.py")
-    assert spec is not None and spec.loader is not None
-    rerun = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(rerun)
+    rerun = _experiment("rerun_rows")
     cfg = RobustnessConfig(("flip_all",), ("paper",), (6,), (0,), 3.0, quick=True)
     run_study(cfg, tmp_path, executor="serial")
     path = tmp_path / "results.csv"
