@@ -101,6 +101,34 @@ def test_state_filters_both_cones_and_starts_from_the_first_reading():
     assert n.in_fov.tolist() == [False, False]
 
 
+def _random_record(rng, n):
+    fov = rng.random(n) < 0.4
+    return meas(np.where(rng.random(n) < 0.5, -1, 1), fov,
+                np.where(fov, np.where(rng.random(n) < 0.5, -1, 1), 0), rng.random(n) < 0.5)
+
+
+@pytest.mark.parametrize("params", [FILTER_PAPER_SCALE, FILTER_CONFIRMED,
+                                    SignFilter(far_hold_steps=3, near_hold_steps=2,
+                                               near_confirm_steps=3, homing_debounce_steps=4)],
+                         ids=["paper_scale", "confirmed", "long"])
+def test_every_filtered_record_passes_the_public_checks(params):
+    # the filter builds its records without the constructor's checks (sign_filter.py): each
+    # one, over random raw records with resets, must be one the constructor accepts unchanged
+    rng = np.random.default_rng(7)
+    n = 40
+    st = SignFilterState(params, n)
+    for k in range(300):
+        if k % 50 == 25:
+            st.reset(rng.choice(n, 10, replace=False))
+        for rec in st.apply(_random_record(rng, n), _random_record(rng, n)):
+            again = SignMeasurements(rec.sgn_theta_dot, rec.in_fov, rec.sgn_delta,
+                                     rec.inside_target)
+            for f in ("sgn_theta_dot", "in_fov", "sgn_delta", "inside_target"):
+                np.testing.assert_array_equal(getattr(again, f), getattr(rec, f))
+                assert getattr(again, f).dtype == getattr(rec, f).dtype
+                assert not getattr(rec, f).flags.writeable
+
+
 def test_a_single_missed_near_detection_keeps_the_agent_blocked():
     plain = TightController(G, 1, TIGHT_PAPER_SCALE)
     filt = FilteredTightController(G, 1, TIGHT_PAPER_SCALE, SignFilter(near_confirm_steps=3))

@@ -293,10 +293,15 @@ class SignFilterState:
         near_sd = np.where(self.near, self.near_side, 0).astype(np.int8)
         fov, sd, self.far_age, self.far_side = hold_update(
             meas.in_fov, meas.sgn_delta, self.far_age, self.far_side, p.far_hold_steps)
-        return (SignMeasurements(sgn_theta_dot=self.theta.copy(), in_fov=fov, sgn_delta=sd,
-                                 inside_target=self.ring.copy()),
-                SignMeasurements(sgn_theta_dot=near.sgn_theta_dot, in_fov=self.near.copy(),
-                                 sgn_delta=near_sd, inside_target=near.inside_target))
+        # valid by construction, so built without the public constructor's checks and copies
+        # (some 60 us a record at N = 800): the signs are +/-1 (beliefs start from +1 or a
+        # reading), a held or believed detection always has the side of a detection, and
+        # sgn delta is 0 exactly where the bit is false (the np.where above); the new arrays
+        # are handed over, the input record's are already frozen.  Every record is checked
+        # with the public constructor in tests/test_sign_filter.py.
+        return (SignMeasurements._trusted(self.theta.copy(), fov, sd, self.ring.copy()),
+                SignMeasurements._trusted(near.sgn_theta_dot, self.near.copy(), near_sd,
+                                          near.inside_target))
 
 
 class FilteredTightController(TightController):

@@ -16,6 +16,11 @@ Metrics are those of the compactness study (:mod:`robotarium_agg.core.aggregatio
 ``min_pair_m``                 smallest pair distance over every step [m]
 ``collisions``                 pairs closer than ``d_phi``, counted per pair per step (as in the
                                Fig. 7 sweep's ``collision_pair_steps``)
+
+Both pair metrics come from the sensing's own pair search where it sees the true poses, and
+otherwise (pose noise; every contact count) from a
+:class:`~robotarium_agg.core.pair_monitor.PairMonitor` on the true positions: a tree per step's
+numbers, bit for bit (until 22 Dec 2026 the study built that tree every step).
 ``success``                    largest cluster >= 90 % and ``min_pair_m >= d_phi``
 
 With :class:`~robotarium_agg.core.faults.DeadRobots` the aggregation metrics are taken over the
@@ -52,10 +57,11 @@ from ..core.controller import SwarmController
 from ..core.errors import OptionError
 from ..core.faults import FAULTS, NONE, Fault, FaultKind, SpeedSpread, bind_all
 from ..core.gains import TABLE_I_SIMULATION, Gains
+from ..core.pair_monitor import PairMonitor
 from ..core.runner import Runner, RunnerRecord, SignOnlyPolicy
 from ..core.validate import positive, positive_int
 from ..sim.world import NEIGHBOUR_SKIN, OpenPlaneWorld
-from .comparison import ComparisonSpec, _pair_check, initial_poses
+from .comparison import ComparisonSpec, initial_poses
 from .sweep import EXECUTORS, _existing_keys, _fmt, execute
 
 __all__ = [
@@ -206,9 +212,11 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
                             measurement_transform=hooks.measurement_transform,
                             near_measurement_transform=near_fault,
                             neighbour_skin=neighbour_skin)
+    monitor = PairMonitor(n, gains.d_phi)
     if run.backend == "numba":
         from ..sim import numba_path
         numba_path.install(policy, world)
+        monitor = PairMonitor(n, gains.d_phi, cell_pairs=numba_path.cell_pairs)
     runner = Runner(world, policy, n=n, pose_transform=hooks.pose_transform,
                     command_transform=hooks.command_transform)
     radius, d_phi, d_c = gains.d_phi / 2.0, gains.d_phi, gains.d_c
@@ -217,12 +225,12 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
     ratios: list[float] = []
     min_pair, collisions, first_col = math.inf, 0, math.nan
 
-    def observe(k: int, poses: FloatArray, mn: float) -> None:
+    def observe(k: int, poses: FloatArray, mn: float, contacts: int | None = None) -> None:
         nonlocal min_pair, collisions, first_col
         t = k * dt
         min_pair = min(min_pair, mn)
         if mn < d_phi:
-            collisions += len(_pair_check(poses[:2], d_phi)[1])
+            collisions += monitor.contacts(poses[:2]) if contacts is None else contacts
             if math.isnan(first_col):
                 first_col = t
         if k % every == 0 or k == steps:
@@ -230,14 +238,16 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
             ratios.append(compactness_ratio(poses[:2, alive], radius))
 
     def after(rec: RunnerRecord) -> None:
-        mn = rec.decision.min_pair if truth else _pair_check(rec.poses[:2], d_phi)[0]
-        observe(rec.step, rec.poses, mn)
+        if truth:
+            observe(rec.step, rec.poses, rec.decision.min_pair)
+        else:
+            observe(rec.step, rec.poses, *monitor.check(rec.poses[:2]))
         if on_step is not None:
             on_step(rec)
 
     runner.run(steps, callback=after)
     poses = world.get_poses()
-    observe(steps, poses, _pair_check(poses[:2], d_phi)[0])
+    observe(steps, poses, *monitor.check(poses[:2]))
     final = poses[:2, alive]
     s = summarize(np.array(t_samples), np.array(ratios), final, d_link=d_c, d_phi=d_phi,
                   min_pair=min_pair)
