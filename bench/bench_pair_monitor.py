@@ -31,6 +31,20 @@ def load() -> str:
     return f"load average {a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f} on {os.cpu_count()} cores"
 
 
+def tree(frames: list[np.ndarray], d_phi: float) -> list[tuple[float, int]]:
+    """What the study did before: a tree per step, a second one at steps in contact."""
+    out = []
+    for xy in frames:
+        mn, _ = _pair_check(xy, d_phi)
+        out.append((mn, len(_pair_check(xy, d_phi)[1]) if mn < d_phi else 0))
+    return out
+
+
+def monitor(frames: list[np.ndarray], d_phi: float) -> list[tuple[float, int]]:
+    m = PairMonitor(frames[0].shape[1], d_phi)
+    return [m.check(xy) for xy in frames]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 800])
@@ -47,31 +61,20 @@ def main(argv: list[str] | None = None) -> int:
     for n in a.sizes:
         frames: list[np.ndarray] = []
         simulate(RobustnessRun(a.fault, a.level, "ours", n, 0, a.duration),
-                 on_step=lambda rec: frames.append(rec.poses[:2].copy()))
-
-        def tree() -> list[tuple[float, int]]:
-            out = []
-            for xy in frames:
-                mn, _ = _pair_check(xy, d_phi)
-                out.append((mn, len(_pair_check(xy, d_phi)[1]) if mn < d_phi else 0))
-            return out
-
-        def monitor() -> list[tuple[float, int]]:
-            m = PairMonitor(n, d_phi)
-            return [m.check(xy) for xy in frames]
+                 on_step=lambda rec, out=frames: out.append(rec.poses[:2].copy()))
 
         best = {"tree": np.inf, "monitor": np.inf}
         results = {}
         for _ in range(a.repeats):
             for name, fn in (("tree", tree), ("monitor", monitor)):
                 t0 = time.perf_counter()
-                results[name] = fn()
+                results[name] = fn(frames, d_phi)
                 best[name] = min(best[name], time.perf_counter() - t0)
         same = results["tree"] == results["monitor"]
         contact = sum(c > 0 for _, c in results["tree"])
         us = {k: 1e6 * v / len(frames) for k, v in best.items()}
         print(f"{n:>5} {len(frames):>6} {contact:>8} {us['tree']:>13.1f} {us['monitor']:>16.1f} "
-              f"{us['tree'] / us['monitor']:>5.1f}x {str(same):>9}", flush=True)
+              f"{us['tree'] / us['monitor']:>5.1f}x {same!s:>9}", flush=True)
     print(f"# end: {load()}")
     return 0
 

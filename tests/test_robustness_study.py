@@ -45,6 +45,16 @@ def test_cli_names_are_the_study_faults_and_every_kind_has_six_levels() -> None:
         assert set(k.quick) <= set(k.levels)
 
 
+def test_presets_run_the_grid_methods_and_the_exit_turn_only_on_request() -> None:
+    from robotarium_agg.studies.robustness import GRID_METHODS
+    assert GRID_METHODS == ("paper", "ours", "ours_filtered", "ours_confirmed")
+    for name in ("quick", "full"):
+        assert RobustnessConfig.preset(name).methods == GRID_METHODS
+    cfg = replace(RobustnessConfig.preset("quick"), faults=("latency",),
+                  methods=("ours_exit", "ours_filtered_exit"))
+    assert {r.method for r in expand(cfg)} == {"ours_exit", "ours_filtered_exit"}
+
+
 @pytest.mark.parametrize("fault, level", [("flip_all", 0.2), ("dead", 0.3), ("speed_spread", 0.5),
                                           ("latency", 5.0), ("pose_position", 0.5),
                                           ("actuation", 0.3)])

@@ -9,16 +9,18 @@ import numpy as np
 import pytest
 
 from robotarium_agg.core.controller import FREE
-from robotarium_agg.core.errors import GainError, ShapeError
+from robotarium_agg.core.errors import GainError, ShapeError, ValueRangeError
 from robotarium_agg.core.gains import TABLE_I_SIMULATION
 from robotarium_agg.core.sensing import SignMeasurements
 from robotarium_agg.core.tight_law import (
     BLOCKED,
     CAUTION,
+    TIGHT_EXIT,
     TIGHT_PAPER_SCALE,
     TightController,
     TightParams,
     caution_speed,
+    exit_turn,
     near_sensor,
     tight_law,
 )
@@ -308,3 +310,73 @@ def test_ring_hold_rest_states_theory_vs_rollout():
     assert held > 0                                    # the hold happened in this run
     inside_plain, _ = rollout(dataclasses.replace(TIGHT_GTERNAL, ring_hold=False), False)
     assert inside_hold > inside_plain                  # 19 against 13 of 20 at 90 s (seed 105)
+
+
+def test_exit_turn_hand_values():
+    k = 0.6
+    u = np.array([k, -k, k, k, -k])
+    steering = np.array([True, True, True, False, True])
+    inside = np.array([False, False, True, False, False])
+    was = np.array([True, True, True, True, False])
+    left = np.zeros(5, dtype=np.int64)
+    sign = np.zeros(5)
+    # agents 0 and 1 leave the ring while steering: they commit to their turn's sign; 2 is
+    # still inside, 3 is blocked (not steering), 4 was outside already
+    u1, left, sign = exit_turn(u, steering, inside, was, left, sign, 3)
+    np.testing.assert_array_equal(u1, u)
+    assert left.tolist() == [2, 2, 0, 0, 0] and sign.tolist() == [1, -1, 0, 0, 0]
+    # next step the delayed bits ask for the other sign: the committed ones keep theirs
+    u2, left, sign = exit_turn(-u, steering, np.zeros(5, bool), np.zeros(5, bool), left, sign, 3)
+    assert u2.tolist() == [k, -k, -k, -k, k]
+    assert left.tolist() == [1, 1, 0, 0, 0]
+    # a committed step is used up in BLOCKED too (u untouched there); then the commit is over
+    blocked = np.array([False, True, True, True, True])
+    u3, left, sign = exit_turn(-u, blocked, np.zeros(5, bool), np.zeros(5, bool), left, sign, 3)
+    assert u3.tolist() == [-k, -k, -k, -k, k] and left.tolist() == [0, 0, 0, 0, 0]
+    u4, left, _ = exit_turn(-u, steering, np.zeros(5, bool), np.zeros(5, bool), left, sign, 3)
+    np.testing.assert_array_equal(u4, -u)
+
+
+def test_exit_turn_off_is_the_plain_law_and_reset_forgets_it():
+    rng = np.random.default_rng(3)
+    n = 30
+    plain, off = TightController(G, n, P), TightController(G, n, dataclasses.replace(
+        P, exit_turn_steps=0))
+    on = TightController(G, n, dataclasses.replace(P, exit_turn_steps=5))
+    diverged = False
+    for step in range(200):
+        fov = rng.random(n) < 0.3
+        m = meas(np.where(rng.random(n) < 0.5, -1, 1), fov,
+                 np.where(fov, np.where(rng.random(n) < 0.5, -1, 1), 0), rng.random(n) < 0.5)
+        nf = fov & (rng.random(n) < 0.3)
+        near = meas(m.sgn_theta_dot, nf, np.where(nf, np.where(rng.random(n) < 0.5, -1, 1), 0),
+                    m.inside_target)
+        a, b, c = (x.step(m, 0.05 * step, near) for x in (plain, off, on))
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a[0], c[0])         # the exit turn never changes v
+        assert np.all(np.abs(c[1]) == np.abs(a[1]))       # nor |u|
+        diverged |= bool(np.any(c[1] != a[1]))
+    assert diverged
+    assert on.exit_left.any() or on.was_inside.any()
+    on.reset()
+    assert not on.exit_left.any() and not on.was_inside.any() and not on.exit_sign.any()
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])
+def test_exit_turn_steps_validated(bad):
+    with pytest.raises(ValueRangeError, match="exit_turn_steps"):
+        TightParams(near_range=0.75, creep_speed=0.6, exit_turn_steps=bad)
+
+
+@pytest.mark.slow
+@pytest.mark.ci_slow  # two 150 s rollouts: CI runs it in the slow subset
+def test_exit_turn_keeps_the_agents_that_one_step_of_latency_loses():
+    # docs/robustness.md, "latency": at one step of latency, N = 20, seed 0, the tight law loses
+    # agents to the zigzag escape; with the exit turn every agent stays in the aggregate
+    from robotarium_agg.studies.robustness import RobustnessRun, simulate
+    assert TIGHT_EXIT.exit_turn_steps > 0
+    plain = simulate(RobustnessRun("latency", 1.0, "ours", 20, 0, 150.0))
+    exit_ = simulate(RobustnessRun("latency", 1.0, "ours_exit", 20, 0, 150.0))
+    assert plain["largest_cluster_fraction"] < 0.9 and plain["final_mean_distance"] > 10.0
+    assert exit_["largest_cluster_fraction"] >= 0.9 and exit_["final_mean_distance"] < 5.0
+    assert exit_["collisions"] == 0 and exit_["success"] == 1

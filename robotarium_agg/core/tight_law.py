@@ -50,6 +50,19 @@ the ring scenario never come to rest, stay about ``d_c`` apart and drift off-cen
 are at ``TIGHT_GTERNAL``).  With it the ring fills like a queue: an agent that reaches the
 packed part waits behind it, facing inwards.
 
+**Exit turn** (option ``TightParams.exit_turn_steps``, on in ``TIGHT_EXIT``): an agent whose
+in-ring bit falls from 1 to 0 while it steers freely keeps the sign of its turn for a few steps.
+Why: acting on measurements a step old, an agent that crosses the ring and leaves it heading
+straight out can lock into a zigzag, ``u = +-kappa`` alternating every step with no net turn,
+and drive away at full speed (docs/robustness.md, "latency"): with the heading error ``e``
+from the outward direction and ``c = kappa dt``, the delayed free law gives
+``e(t+1) = e(t) + c sgn(e(t-1))``, whose pair ``{a, a - c}`` repeats for ever, and the geometry
+(``-v sin(e) / R`` per second) draws ``e`` onto it.  A committed turn of ``m c`` rad takes the
+heading off that orbit; from there the free law turns the agent round as it does without delay.
+The rule uses the agent's own in-ring bit and its own last command, nothing else.  Without
+latency it changes nothing in the study's no-fault runs checked (seeds 0-11 at N = 20: the
+same metrics as without it).
+
 Conditions (the analogues of (7)-(9); :class:`TightParams` checks the first two):
 
 * ``lam > (v_bar^2 - v_c^2) / (d_c - d_b)``: two agents that meet at ``d_c`` are both down to
@@ -120,11 +133,13 @@ from .validate import positive, positive_int
 __all__ = [
     "BLOCKED",
     "CAUTION",
+    "TIGHT_EXIT",
     "TIGHT_GTERNAL",
     "TIGHT_PAPER_SCALE",
     "TightController",
     "TightParams",
     "caution_speed",
+    "exit_turn",
     "near_sensor",
     "tight_law",
     "tight_modes",
@@ -154,6 +169,11 @@ class TightParams:
         Inside the target ring a BLOCKED agent holds its heading (``u = 0`` at ``v = 0``) and
         waits for its near cone to clear, instead of turning away (module docstring, "ring
         hold"); outside the ring nothing changes.  Default ``False`` (the law as first built).
+    exit_turn_steps : int
+        When the in-ring bit falls from 1 to 0 while the agent steers freely (FREE or
+        CAUTION), it keeps the sign of that step's turn for this many control steps
+        (:func:`exit_turn`; module docstring, "exit turn").  Default 0: off (the law as first
+        built).
     """
 
     near_range: float
@@ -162,6 +182,7 @@ class TightParams:
     brake_rate: float | None = None
     near_half_angle: float = math.pi / 2
     ring_hold: bool = False
+    exit_turn_steps: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "near_range", positive(self.near_range, "near_range"))
@@ -177,6 +198,11 @@ class TightParams:
             object.__setattr__(self, name, bool(getattr(self, name)))
         if self.brake_rate is not None:
             object.__setattr__(self, "brake_rate", positive(self.brake_rate, "brake_rate"))
+        e = self.exit_turn_steps
+        if isinstance(e, (bool, np.bool_)) or not isinstance(e, (int, np.integer)) or e < 0:
+            raise ValueRangeError(f"exit_turn_steps: expected an integer >= 0 [steps], got "
+                                  f"{type(e).__name__} {e!r}")
+        object.__setattr__(self, "exit_turn_steps", int(e))
 
     def lam(self, gains_lam: FloatArray) -> FloatArray:
         """The CAUTION deceleration per agent [m/s^2]."""
@@ -217,6 +243,10 @@ TIGHT_PAPER_SCALE = TightParams(near_range=0.75, creep_speed=0.6)
 #: 101-112 the same way (``--near-range 0.23 [--ring-hold]``): mean 18.42 of 20 inside R_th
 #: with it (16-20, closest centres 0.224 m), 14.58 without (12-17).
 TIGHT_GTERNAL = TightParams(near_range=0.23, creep_speed=0.1, ring_hold=True)
+#: ``TIGHT_PAPER_SCALE`` with the exit turn (10 steps, 0.5 s at dt = 0.05 s: a 0.3 rad turn at
+#: kappa = 0.6 rad/s), the remedy for the latency escape (docs/robustness.md; method
+#: ``ours_exit`` of the robustness study).  10 and 20 steps gave the same runs on seeds 0-11.
+TIGHT_EXIT = TightParams(near_range=0.75, creep_speed=0.6, exit_turn_steps=10)
 
 
 def caution_speed(t: float, t_e: FloatArray, v_e: FloatArray, lam: float | FloatArray,
@@ -276,6 +306,26 @@ def tight_modes(in_fov: NDArray[np.bool_], near_in_fov: NDArray[np.bool_]) -> ND
     return np.where(near_in_fov, BLOCKED, np.where(in_fov, CAUTION, FREE)).astype(np.int8)
 
 
+def exit_turn(u: FloatArray, steering: NDArray[np.bool_], inside: NDArray[np.bool_],
+              was_inside: NDArray[np.bool_], left: NDArray[np.int64], sign: FloatArray,
+              steps: int) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
+    """The exit turn (module docstring): a committed turn after leaving the target ring.
+
+    ``u``: this step's turn rates [rad/s] (N,); ``steering``: agents in FREE or CAUTION (their
+    ``|u| = kappa``); ``inside`` and ``was_inside``: the in-ring bit now and at the last step;
+    ``left``: steps of a committed turn still to go; ``sign``: its sign.  An agent whose bit
+    falls from 1 to 0 while steering, with no turn committed, commits to the sign of ``u`` for
+    ``steps`` steps (this one included); while it is committed and steering, ``u`` keeps that
+    sign (the same ``|u|``).  A committed step is used up whatever the mode.  Pure: returns
+    ``(u, left, sign)``.
+    """
+    fell = steering & was_inside & ~inside & (left == 0)
+    sign = np.where(fell, np.sign(u), sign)
+    left = np.where(fell, steps, left)
+    u = np.where(steering & (left > 0), np.abs(u) * sign, u)
+    return u, np.maximum(left - 1, 0), sign
+
+
 class TightController:
     """N copies of the tight law, vectorized; the interface of :class:`SwarmController`.
 
@@ -303,6 +353,11 @@ class TightController:
         self.state = ControllerState(mode=np.full(self.n, FREE, dtype=np.int8),
                                      t_switch=np.full(self.n, float(t0)), v_switch=v.copy(), v=v)
         self._t_last = -math.inf
+        #: the exit turn's memory (``params.exit_turn_steps``): the last in-ring bit, the
+        #: committed steps left and their sign
+        self.was_inside = np.zeros(self.n, dtype=bool)
+        self.exit_left = np.zeros(self.n, dtype=np.int64)
+        self.exit_sign = np.zeros(self.n)
 
     def reset(self, agents: NDArray[np.int64] | None = None, *, t: float | None = None,
               v0: float | None = None) -> None:
@@ -315,6 +370,9 @@ class TightController:
         s.t_switch[idx] = tt
         s.v_switch[idx] = v
         s.v[idx] = v
+        self.was_inside[idx] = False
+        self.exit_left[idx] = 0
+        self.exit_sign[idx] = 0.0
         if agents is None:
             self._t_last = -math.inf
 
@@ -329,5 +387,11 @@ class TightController:
             meas.inside_target, near.in_fov, near.sgn_delta, t, g.v_max, g.kappa, g.beta, g.k,
             self.params.lam(g.lam), g.recovery_rate, self.params.creep_speed,
             self.params.ring_cap, self.params.ring_hold)
+        if self.params.exit_turn_steps:
+            inside = np.asarray(meas.inside_target, dtype=bool)
+            u, self.exit_left, self.exit_sign = exit_turn(
+                u, s.mode != BLOCKED, inside, self.was_inside, self.exit_left, self.exit_sign,
+                self.params.exit_turn_steps)
+            self.was_inside = inside.copy()
         s.v = v
         return np.stack([v, u])

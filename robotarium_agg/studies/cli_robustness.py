@@ -14,7 +14,8 @@ FAULT_NAMES = ("flip_theta_dot", "flip_in_cone", "flip_sgn_delta", "flip_in_ring
                "cone_false_negative", "cone_false_positive", "pose_position", "pose_heading",
                "actuation", "speed_spread", "latency", "dead")
 EXECUTORS = ("serial", "process", "dask")
-METHOD_NAMES = ("paper", "ours", "ours_filtered", "ours_confirmed")
+METHOD_NAMES = ("paper", "ours", "ours_filtered", "ours_confirmed", "ours_exit",
+                "ours_filtered_exit")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -42,7 +43,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--levels", type=float, nargs="+", default=None,
                    help="only these of each fault's levels (a bounded subset, e.g. at N = 800)")
     p.add_argument("--methods", nargs="+", default=None, choices=METHOD_NAMES,
-                   help="only these methods (default: all)")
+                   help="only these methods (default: the grid's four; the two with the exit "
+                        "turn, the latency remedy, on request)")
     p.add_argument("--backend", choices=("numpy", "numba"), default="numpy",
                    help="simulator back end (numba: the [fast] extra; the same rows)")
     p.add_argument("--report-only", action="store_true",

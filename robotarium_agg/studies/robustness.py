@@ -68,6 +68,7 @@ __all__ = [
     "BACKENDS",
     "COLUMNS",
     "FAULTS",
+    "GRID_METHODS",
     "METHODS",
     "FaultKind",
     "RobustnessConfig",
@@ -106,6 +107,17 @@ def _ours(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
     return TightController(g, n, TIGHT_PAPER_SCALE, dt=dt)
 
 
+def _ours_exit(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
+    from ..core.tight_law import TIGHT_EXIT, TightController
+    return TightController(g, n, TIGHT_EXIT, dt=dt)
+
+
+def _ours_filtered_exit(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
+    from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
+    from ..core.tight_law import TIGHT_EXIT
+    return FilteredTightController(g, n, TIGHT_EXIT, FILTER_PAPER_SCALE, dt=dt)
+
+
 def _ours_filtered(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
     from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
     from ..core.tight_law import TIGHT_PAPER_SCALE
@@ -128,13 +140,22 @@ def _ours_confirmed(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
 #: speed resume after short BLOCKED spells); the faults act on the raw bits, before the filter.
 #: ``ours_confirmed``: the same filter with its two rules against invented near detections
 #: (``FILTER_CONFIRMED``: the near hold only after a detection seen twice in a row, the speed
-#: resume also into CAUTION).
+#: resume also into CAUTION).  ``ours_exit``, ``ours_filtered_exit``: ``ours`` and
+#: ``ours_filtered`` with the exit turn (``TIGHT_EXIT``), outside the presets' grid.
 METHODS: dict[str, Callable[[Gains | Sequence[Gains], int, float], Any]] = {
     "paper": lambda g, n, dt: SwarmController(g, n),
     "ours": _ours,
     "ours_filtered": _ours_filtered,
     "ours_confirmed": _ours_confirmed,
+    "ours_exit": _ours_exit,
+    "ours_filtered_exit": _ours_filtered_exit,
 }
+#: The methods of the ``quick`` and ``full`` presets (the grid).  ``ours_exit`` and
+#: ``ours_filtered_exit`` (``ours`` and ``ours_filtered`` with the exit turn of
+#: :mod:`robotarium_agg.core.tight_law`, ``TIGHT_EXIT``: the remedy for the latency escape)
+#: run on request (``--methods ours_exit ours_filtered_exit``) on the faults the exit turn is
+#: meant for or could be set off by (docs/robustness.md).
+GRID_METHODS: tuple[str, ...] = ("paper", "ours", "ours_filtered", "ours_confirmed")
 
 
 @dataclass(frozen=True)
@@ -314,9 +335,9 @@ class RobustnessConfig:
         """``"quick"`` (N = 20, 2 seeds, 3 levels per fault, 100 s: a few minutes on 2 cores)
         or ``"full"`` (N = 20, 200, 800, 30 seeds, 6 levels per fault, 150 s)."""
         if name == "quick":
-            return cls(tuple(FAULTS), tuple(METHODS), (20,), (0, 1), 100.0, quick=True)
+            return cls(tuple(FAULTS), GRID_METHODS, (20,), (0, 1), 100.0, quick=True)
         if name == "full":
-            return cls(tuple(FAULTS), tuple(METHODS), (20, 200, 800), tuple(range(30)), 150.0)
+            return cls(tuple(FAULTS), GRID_METHODS, (20, 200, 800), tuple(range(30)), 150.0)
         raise OptionError(f"preset: expected 'quick' or 'full', got {name!r}")
 
 
