@@ -27,6 +27,12 @@ def main(args: argparse.Namespace) -> int:
     g = preset(name)
     print(f"{name}: {json.dumps(g.as_dict())}")
     print(check(g))
+    from ..core.latency import latency_steps_paper
+    from .platform import TIME_STEP
+    for dt, where in ((TIME_STEP, "the Robotarium's step"), (0.05, "the open-plane study's")):
+        k = latency_steps_paper(g, dt)
+        print(f"latency: (9) with k steps of delay holds up to k = {k} at dt = {dt} s ({where})"
+              if k >= 0 else f"latency: (9) fails without delay at dt = {dt} s ({where})")
     for p in (GTERNAL, GRITSBOT_V1):
         print(f"-- {p.name}")
         print(check_platform(g, p))
