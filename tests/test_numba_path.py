@@ -343,3 +343,74 @@ def test_heading_cache_is_accurate_and_dropped_where_poses_change(nb, libm):
 def test_warm_up_reports_seconds(nb):
     assert nb.warm_up() >= 0.0
     assert isinstance(nb.libm_agrees(), bool)
+
+
+def _filter_record(rng, n, p_fov):
+    from robotarium_agg.core.sensing import SignMeasurements
+    fov = rng.random(n) < p_fov
+    return SignMeasurements(np.where(rng.random(n) < 0.5, -1, 1).astype(np.int8), fov,
+                            np.where(fov, np.where(rng.random(n) < 0.5, -1, 1), 0).astype(np.int8),
+                            rng.random(n) < 0.5)
+
+
+@pytest.mark.parametrize("params", ["paper_scale", "confirmed", "long"])
+def test_compiled_sign_filter_equals_the_numpy_filter(nb, params):
+    from robotarium_agg.core.sign_filter import (
+        FILTER_CONFIRMED,
+        FILTER_PAPER_SCALE,
+        SignFilter,
+        SignFilterState,
+    )
+    p = {"paper_scale": FILTER_PAPER_SCALE, "confirmed": FILTER_CONFIRMED,
+         "long": SignFilter(far_hold_steps=3, near_hold_steps=2, near_confirm_steps=3,
+                            homing_debounce_steps=4, near_hold_min_streak=3)}[params]
+    rng = np.random.default_rng(11)
+    n = 60
+    ref, fast = SignFilterState(p, n), SignFilterState(p, n)
+    fast.kernel = nb.filter_apply
+    names = ("fresh", "far_age", "far_side", "near_side", "near_age", "near_hold_side",
+             "near_streak", "near_last_streak", "near", "theta", "ring")
+    for k in range(400):
+        if k % 97 == 50:
+            idx = rng.choice(n, 15, replace=False)
+            ref.reset(idx)
+            fast.reset(idx)
+        # bursts: bits that stay for a while, so holds, streaks and debounces all fire
+        p_fov = 0.9 if (k // 20) % 2 else 0.1
+        far, near = _filter_record(rng, n, p_fov), _filter_record(rng, n, p_fov)
+        for a, b in zip(ref.apply(far, near), fast.apply(far, near), strict=True):
+            for f in ("sgn_theta_dot", "in_fov", "sgn_delta", "inside_target"):
+                x, y = getattr(a, f), getattr(b, f)
+                assert x.dtype == y.dtype and not y.flags.writeable, f
+                np.testing.assert_array_equal(x, y, err_msg=f"step {k}: {f}")
+        for name in names:
+            np.testing.assert_array_equal(getattr(ref, name), getattr(fast, name),
+                                          err_msg=f"step {k}: state {name}")
+        for c in ("theta", "ring", "near"):
+            np.testing.assert_array_equal(ref.count[c], fast.count[c], err_msg=f"count {c}")
+
+
+def test_install_plugs_the_compiled_filter_into_the_study_methods(nb, libm, monkeypatch):
+    if not libm:
+        pytest.skip("numba's sin/cos/exp differ from numpy's on this machine: whole runs are "
+                    "not compared")
+    from dataclasses import replace
+
+    from robotarium_agg.studies.robustness import RobustnessRun, simulate
+    calls = []
+    real = nb.filter_apply
+
+    def counted(state, meas, near):
+        calls.append(1)
+        return real(state, meas, near)
+
+    monkeypatch.setattr(nb, "filter_apply", counted)
+    for method in ("ours_filtered", "ours_confirmed"):
+        run = RobustnessRun("flip_all", 0.05, method, 200, 2, 20.0)
+        a = simulate(run)
+        before = len(calls)
+        b = simulate(replace(run, backend="numba"))
+        assert len(calls) - before == 400          # every step of the numba run went through it
+        assert a.keys() == b.keys()
+        for key in a:
+            assert a[key] == b[key] or (math.isnan(a[key]) and math.isnan(b[key])), key

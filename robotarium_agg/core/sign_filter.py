@@ -82,7 +82,7 @@ Units: the five parameters count control steps (``dt`` s each: 0.05 s on the ope
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -248,6 +248,10 @@ class SignFilterState:
         self.theta = np.ones(self.n, dtype=np.int8)
         self.ring = np.zeros(self.n, dtype=bool)
         self.count = {c: np.zeros(self.n, dtype=np.int64) for c in ("near", "theta", "ring")}
+        #: a compiled :meth:`apply`, ``f(state, meas, near)`` with the same records and state
+        #: (``robotarium_agg.sim.numba_path.filter_apply``, plugged in by its ``install``)
+        self.kernel: Callable[[SignFilterState, SignMeasurements, SignMeasurements],
+                              tuple[SignMeasurements, SignMeasurements]] | None = None
 
     def reset(self, agents: NDArray[np.int64] | None = None) -> None:
         """Forget everything for some agents (all by default)."""
@@ -267,6 +271,8 @@ class SignFilterState:
               ) -> tuple[SignMeasurements, SignMeasurements]:
         """Filter one step's far record and near record (the near sensor's homing bits are
         passed through: the tight law reads only its in-cone bit and sgn delta)."""
+        if self.kernel is not None:
+            return self.kernel(self, meas, near)
         p = self.params
         f = self.fresh
         n_fov, n_sd, self.near_age, self.near_hold_side = hold_update(

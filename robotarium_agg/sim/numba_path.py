@@ -86,6 +86,7 @@ __all__ = [
     "Law",
     "ListedSensor",
     "cell_pairs",
+    "filter_apply",
     "install",
     "integrate",
     "libm_agrees",
@@ -449,6 +450,77 @@ def _k_integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float,
         cs_next[1, i] = sm * ch + cm * sh
 
 
+def _k_filter(far_fov: NDArray[np.bool_], far_sd: NDArray[np.int8], td: NDArray[np.int8],
+              inside: NDArray[np.bool_], near_fov_in: NDArray[np.bool_],
+              near_sd_in: NDArray[np.int8], fresh: NDArray[np.bool_], far_age: IntArray,
+              far_side: NDArray[np.int8], near_age: IntArray, near_hold_side: NDArray[np.int8],
+              near_streak: IntArray, near_last_streak: IntArray, near_side: NDArray[np.int8],
+              near: NDArray[np.bool_], theta: NDArray[np.int8], ring: NDArray[np.bool_],
+              c_theta: IntArray, c_ring: IntArray, c_near: IntArray, far_hold: int,
+              near_hold: int, min_streak: int, debounce: int, confirm: int,
+              out_fov: NDArray[np.bool_], out_sd: NDArray[np.int8],
+              out_near_sd: NDArray[np.int8]) -> None:  # pragma: no cover
+    # SignFilterState.apply per agent, the same rules in the same order (state in place)
+    for i in range(td.shape[0]):
+        # the near hold (hold_update), then the confirmed-streak rule
+        det = near_fov_in[i]
+        if det:
+            near_age[i] = 0
+            near_hold_side[i] = near_sd_in[i]
+        else:
+            near_age[i] = min(near_age[i] + 1, near_hold + 1)
+        n_fov = near_age[i] <= near_hold
+        n_sd = near_hold_side[i] if n_fov else np.int8(0)
+        if min_streak > 1:
+            if det:
+                near_streak[i] = near_streak[i] + 1
+                near_last_streak[i] = near_streak[i]
+            else:
+                near_streak[i] = 0
+            n_fov = det or (n_fov and near_last_streak[i] >= min_streak)
+            if not n_fov:
+                n_sd = np.int8(0)
+        if fresh[i]:
+            theta[i] = td[i]
+            ring[i] = inside[i]
+            near[i] = n_fov
+            fresh[i] = False
+        # the three debounces (debounce_update)
+        if td[i] != theta[i]:
+            c_theta[i] += 1
+            if c_theta[i] >= debounce:
+                theta[i] = td[i]
+                c_theta[i] = 0
+        else:
+            c_theta[i] = 0
+        if inside[i] != ring[i]:
+            c_ring[i] += 1
+            if c_ring[i] >= debounce:
+                ring[i] = inside[i]
+                c_ring[i] = 0
+        else:
+            c_ring[i] = 0
+        if n_fov != near[i]:
+            c_near[i] += 1
+            if c_near[i] >= confirm:
+                near[i] = n_fov
+                c_near[i] = 0
+        else:
+            c_near[i] = 0
+        if n_fov:
+            near_side[i] = n_sd
+        out_near_sd[i] = near_side[i] if near[i] else np.int8(0)
+        # the far hold
+        if far_fov[i]:
+            far_age[i] = 0
+            far_side[i] = far_sd[i]
+        else:
+            far_age[i] = min(far_age[i] + 1, far_hold + 1)
+        held = far_age[i] <= far_hold
+        out_fov[i] = held
+        out_sd[i] = far_side[i] if held else np.int8(0)
+
+
 def _k_probe(x: FloatArray, out: FloatArray) -> None:  # pragma: no cover
     for i in range(x.shape[0]):
         out[0, i] = math.sin(x[i])
@@ -456,7 +528,8 @@ def _k_probe(x: FloatArray, out: FloatArray) -> None:  # pragma: no cover
         out[2, i] = math.exp(-abs(x[i]))
 
 
-_KERNEL_NAMES = ("_k_cell_pairs", "_k_sense", "_k_law", "_k_integrate", "_k_probe")
+_KERNEL_NAMES = ("_k_cell_pairs", "_k_sense", "_k_law", "_k_integrate", "_k_filter",
+                 "_k_probe")
 _compiled: SimpleNamespace | None = None
 
 
@@ -503,6 +576,11 @@ def warm_up() -> float:
         for _ in range(3):
             sim.step()
     k.probe(np.zeros(4), np.empty((3, 4)))
+    from ..core.sign_filter import FILTER_CONFIRMED, SignFilterState
+    st = SignFilterState(FILTER_CONFIRMED, 3)
+    rec = SignMeasurements(np.array([1, -1, 1], dtype=np.int8), np.array([True, False, True]),
+                           np.array([1, 0, -1], dtype=np.int8), np.array([False, True, False]))
+    filter_apply(st, rec, rec)
     return time.perf_counter() - t0
 
 
@@ -736,13 +814,39 @@ def integrate(poses: FloatArray, v: FloatArray, u: FloatArray, dt: float) -> Flo
     return _Headings(np.shape(poses)[1]).integrate(poses, v, u, dt)
 
 
+def filter_apply(state: Any, meas: SignMeasurements, near: SignMeasurements
+                 ) -> tuple[SignMeasurements, SignMeasurements]:
+    """:meth:`robotarium_agg.core.sign_filter.SignFilterState.apply` compiled: one pass per
+    agent of the same rules in the same order, the state updated in place (integer and bit
+    logic only, so the same records and state, exactly; ``tests/test_numba_path.py``)."""
+    p, n = state.params, state.n
+    out_fov = np.empty(n, dtype=bool)
+    out_sd = np.empty(n, dtype=np.int8)
+    out_near_sd = np.empty(n, dtype=np.int8)
+    c = state.count
+    _kernels().filter(meas.in_fov, meas.sgn_delta, meas.sgn_theta_dot, meas.inside_target,
+                      near.in_fov, near.sgn_delta, state.fresh, state.far_age, state.far_side,
+                      state.near_age, state.near_hold_side, state.near_streak,
+                      state.near_last_streak, state.near_side, state.near, state.theta,
+                      state.ring, c["theta"], c["ring"], c["near"], p.far_hold_steps,
+                      p.near_hold_steps, p.near_hold_min_streak, p.homing_debounce_steps,
+                      p.near_confirm_steps, out_fov, out_sd, out_near_sd)
+    # fresh arrays, handed over (the record's invariants hold as in the numpy path)
+    return (SignMeasurements._trusted(state.theta.copy(), out_fov, out_sd, state.ring.copy()),
+            SignMeasurements._trusted(near.sgn_theta_dot, state.near.copy(), out_near_sd,
+                                      near.inside_target))
+
+
 def install(policy: Any, world: Any) -> dict[str, bool]:
     """Plug the compiled pieces into a simulator's policy and world where they apply; returns
-    which were installed (``neighbours``, ``sensing``, ``near_sensing``, ``law``, ``world``;
-    ``near_sensing``: the near sensor of a controller that has one, on its own list)."""
+    which were installed (``neighbours``, ``sensing``, ``near_sensing``, ``law``, ``filter``,
+    ``world``; ``near_sensing``: the near sensor of a controller that has one, on its own
+    list; ``filter``: the sign filter of a controller that has one, :func:`filter_apply`)."""
     require_numba()
+    from ..core.sign_filter import SignFilterState
+
     done = {"neighbours": False, "sensing": False, "near_sensing": False, "law": False,
-            "world": False}
+            "filter": False, "world": False}
     nb = policy.neighbours
     near_nb = getattr(policy, "near_neighbours", None)
     for lst in (nb, near_nb):
@@ -761,6 +865,10 @@ def install(policy: Any, world: Any) -> dict[str, bool]:
     if policy._fused_law is not None:
         policy._fused_law = Law(policy.controller)
         done["law"] = True
+    sf = getattr(policy.controller, "sign_filter", None)
+    if isinstance(sf, SignFilterState):
+        sf.kernel = filter_apply
+        done["filter"] = True
     world.integrate = headings.integrate
     done["world"] = True
     return done
