@@ -1,8 +1,9 @@
 """The simulator's optional numba back end: ``SwarmSim(..., backend="numba")``.
 
-Four loops compiled with numba (``pip install 'robotarium-agg[fast]'``) replace the numpy
+Five loops compiled with numba (``pip install 'robotarium-agg[fast]'``) replace the numpy
 passes of the default step where they apply (the neighbour list, no obstacles, the paper's
-:class:`~robotarium_agg.core.controller.SwarmController` fed by the sensing itself):
+:class:`~robotarium_agg.core.controller.SwarmController` fed by the sensing itself, the sign
+filter of the filtered tight laws):
 
 * :func:`cell_pairs` -- the neighbour list's build
   (:func:`robotarium_agg.core.neighbours.cell_pairs` with ``sorted_space=True``): a counting
@@ -23,6 +24,9 @@ passes of the default step where they apply (the neighbour list, no obstacles, t
 * :class:`Law` -- :class:`robotarium_agg.core.fastpath.FusedLaw` (eqs. 2, 6, 20) per agent:
   each agent's command by the operations of its own mode only (the ``exp`` of eq. 20 for
   FREE agents only), the same operations on the same operands as the numpy law.
+* :func:`filter_apply` -- :meth:`robotarium_agg.core.sign_filter.SignFilterState.apply` per
+  agent: its holds, streaks and debounces in the same order, the state updated in place;
+  integer and bit logic only, so the same records and state exactly.
 * :class:`_Headings` -- :func:`robotarium_agg.sim.world.integrate_unicycle` per agent, the same
   operations; ``sin(u dt / 2)`` is taken from a small table of the turn rates already seen in
   the step (the sign law's turn rates take a handful of values), the same value.  It also
