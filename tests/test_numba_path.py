@@ -263,7 +263,7 @@ def test_one_compiled_step_from_the_same_state_matches(nb, state):
     a = SwarmSim(G, poses, sensing_method="kdtree")
     b = SwarmSim(G, poses, sensing_method="kdtree", backend="numba")
     assert b.compiled == {"neighbours": True, "sensing": True, "near_sensing": False, "law": True,
-                          "world": True}
+                          "filter": False, "world": True}
     for _ in range(30):
         ra, rb = a.step(), b.step()
         _details_equal(rb.detail, ra.detail, state)
