@@ -1,0 +1,74 @@
+"""The exit turn against the laws without it, seed for seed, from the study's CSV.
+
+    python experiments/robustness/exit_turn_table.py [--csv docs/data/robustness/results.csv]
+        [--n 20] [--faults none latency flip_in_ring flip_theta_dot flip_all]
+
+For each fault level, the pairs ``ours`` / ``ours_exit`` and ``ours_filtered`` /
+``ours_filtered_exit`` over the seeds that all four laws ran at that point (a paired
+comparison: the same initial poses and the same fault draws), one markdown row each:
+successes, runs with a pair closer than d_phi, the mean largest-cluster fraction, the mean
+final distance to the target [m] (an escaped agent pulls it up) and the median t90 [s].
+docs/robustness.md ("The exit turn") shows these tables.  Reads the CSV only; runs nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from robotarium_agg.studies.robustness import load_results
+
+PAIRS = (("ours", "ours_exit"), ("ours_filtered", "ours_filtered_exit"))
+
+
+def _cell(rs: list[dict[str, str]]) -> str:
+    k = sum(int(r["success"]) for r in rs)
+    col = sum(int(r["collisions"]) > 0 for r in rs)
+    lcf = float(np.mean([float(r["largest_cluster_fraction"]) for r in rs]))
+    far = float(np.mean([float(r["final_mean_distance"]) for r in rs]))
+    t90 = [float(r["t90_s"]) for r in rs if not math.isnan(float(r["t90_s"]))]
+    med = f"{np.median(t90):.1f}" if t90 else "-"
+    return f"{k}/{len(rs)}, {col}, {lcf:.2f}, {far:.1f}, {med}"
+
+
+def table(rows: list[dict[str, str]], n: int, faults: list[str]) -> str:
+    by: dict[tuple[str, float, str], dict[int, dict[str, str]]] = defaultdict(dict)
+    for r in rows:
+        if r["status"] == "ok" and int(r["n"]) == n:
+            by[(r["fault"], float(r["level"]), r["method"])][int(r["seed"])] = r
+    methods = [m for p in PAIRS for m in p]
+    out = ["| fault | level | seeds | " + " | ".join(f"`{m}`" for m in methods) + " |",
+           "|---|---|---|" + "---|" * len(methods)]
+    for f in faults:
+        for lv in sorted({lv for (ff, lv, m) in by if ff == f}):
+            seeds = set.intersection(*(set(by.get((f, lv, m), {})) for m in methods))
+            if not seeds:
+                continue
+            cells = [_cell([by[(f, lv, m)][s] for s in sorted(seeds)]) for m in methods]
+            out.append(f"| {f} | {lv:g} | {len(seeds)} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--csv", type=Path, default=Path("docs/data/robustness/results.csv"))
+    ap.add_argument("--n", type=int, default=20)
+    ap.add_argument("--faults", nargs="+",
+                    default=["none", "latency", "flip_in_ring", "flip_theta_dot", "flip_all"])
+    a = ap.parse_args(argv)
+    if not a.csv.exists():
+        print(f"--csv: no such file {a.csv}", file=sys.stderr)
+        return 2
+    print("cells: successes / seeds, runs with a collision, mean largest-cluster fraction, "
+          "mean final distance to O [m], median t90 [s]\n")
+    print(table(load_results(a.csv), a.n, a.faults))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
