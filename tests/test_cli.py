@@ -108,10 +108,12 @@ def test_gains_preset_alias(capsys):
     rc, out, _ = _run(capsys, "gains", "--preset", "TABLE_I_TESTBED")
     rc2, out2, _ = _run(capsys, "gains", "--gains", "TABLE_I_TESTBED")
     assert rc == rc2 == 0 and out == out2 and out.startswith("TABLE_I_TESTBED:")
-    # core/latency.py: (9) with k steps of delay, 0.1 m/s, lam 0.14, d_c - d_phi = 0.1 m:
-    # 0.1 - 0.01 / 0.14 - 0.2 k dt > 0 up to k = 4 at 0.033 s, 2 at 0.05 s
-    assert "holds up to k = 4 at dt = 0.033 s" in out
-    assert "holds up to k = 2 at dt = 0.05 s" in out
+    # core/latency.py, (9) under k steps of latency, v 0.1 m/s, lam 0.14, d_c - d_phi = 0.1 m:
+    # continuous 0.1 - 0.01/0.14 - 0.2 k dt > 0 up to k = 4 at 0.033 s, 2 at 0.05 s; sampled
+    # 0.1 - 0.01/0.14 - 0.2 (k + 1) dt - 0.1 dt > 0 up to k = 2 at 0.033 s, 1 at 0.05 s
+    assert ("dt = 0.033 s (the Robotarium's step): (9) holds up to k = 2 sampled, up to k = 4 "
+            "in continuous time") in out
+    assert "dt = 0.05 s (the open-plane study's): (9) holds up to k = 1 sampled, up to k = 2" in out
 
 
 @pytest.mark.rps

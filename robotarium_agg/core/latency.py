@@ -1,93 +1,141 @@
 """How many steps of latency the braking conditions survive: (9) and the tight law's two.
 
-The collision-avoidance conditions assume an agent acts on what it senses now.  With ``k``
-control steps of latency (it acts on the measurements of ``k`` steps ago, the robustness
-study's ``latency`` fault), two agents closing head-on, each at speed ``v``, come
-``2 v k dt`` closer than the condition allows for before either starts to react.  Adding that
-distance to each condition's budget gives sufficient conditions under latency:
+The collision-avoidance conditions assume an agent acts on what it senses.  With ``k`` control
+steps of latency (it acts on the measurements of ``k`` steps ago, the robustness study's
+``latency`` fault), two agents closing head-on, each at speed ``v``, come ``2 v k dt`` closer
+before either reacts.  Two readings of each condition, for a worst case of two agents closing
+head-on at full speed:
 
-* (9), the paper's law (eq. 14: two agents meeting at ``d_c`` at ``v_bar`` both stop before
-  ``d_phi``): ``v_bar^2 / lam + 2 v_bar k dt < d_c - d_phi``;
-* the tight law's braking condition (:mod:`robotarium_agg.core.tight_law`, two agents meeting
-  at ``d_c`` are both down to ``v_c`` before ``d_b``):
+**Continuous time with a pure delay** (``sampled=False``): the paper's own setting (eq. 14)
+plus the delay; at ``k = 0`` these are (9) and the tight law's conditions exactly:
+
+* (9), the paper's law: ``v_bar^2 / lam + 2 v_bar k dt < d_c - d_phi``;
+* the tight law's braking (:mod:`robotarium_agg.core.tight_law`: two agents meeting at
+  ``d_c`` are both down to ``v_c`` before ``d_b``):
   ``(v_bar^2 - v_c^2) / lam + 2 v_bar k dt < d_c - d_b``;
-* its creep condition (two creeping agents closing at ``2 v_c`` stop before ``d_phi``; the
-  ``k = 0`` form already allows one step): ``2 v_c (k + 1) dt < d_b - d_phi``.
+* its creep condition, which is already a sampled one at ``k = 0`` (two creeping agents are
+  stopped within one step of crossing ``d_b``): ``2 v_c (k + 1) dt < d_b - d_phi``.
 
-These are sufficient, not necessary: the worst case is a head-on meeting at full speed with
-the delay at its worst phase, so a swarm can run collision-free beyond them (the study's
-breaking points, docs/robustness.md).  They do say where no guarantee is left: at the paper's
-simulation scale (Table I, ``dt`` = 0.05 s) neither law keeps one at a single step of latency.
+**Sampled** (``sampled=True``, the default: what a simulator or a robot running at step ``dt``
+does): a crossing of ``d_c`` is sensed at the next step, up to ``2 v_bar dt`` late, so the
+delay is ``k + 1`` steps; and the braking ramp is held constant over each step (eq. 6's
+``v = v_e - lam (t - t_e)`` evaluated at the step), so braking from ``v_bar`` to ``v_c`` covers
+``(v_bar - v_c) dt / 2`` more per agent than the continuous ramp (the sum over its steps, for
+a whole number of them):
 
-Units: m, s, steps.  Pure functions; numpy not needed.
+* (9): ``v_bar^2 / lam + 2 v_bar (k + 1) dt + v_bar dt < d_c - d_phi``;
+* braking: ``(v_bar^2 - v_c^2) / lam + 2 v_bar (k + 1) dt + (v_bar - v_c) dt < d_c - d_b``;
+* creep: ``2 v_c (k + 1) dt < d_b - d_phi`` (as above: the BLOCKED stop is immediate).
+
+Either way these are worst-case bounds, not predictions: a swarm can run collision-free where
+they fail (a head-on meeting at full speed at the worst phase of the sampling and the delay is
+rare), and they cover only agents that see each other (the paper's blind spot, a neighbour
+outside the cone, is not covered at any latency).  At the paper's simulation scale (Table I,
+``dt`` = 0.05 s) the sampled conditions fail for both laws even without latency, and the
+continuous ones at one step (docs/robustness.md).
+
+Units: m, s, steps.  Pure functions.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
 
+from .errors import GainError, OptionError
 from .gains import Gains
 from .tight_law import TightParams
 from .validate import positive, positive_int
 
-__all__ = ["MARGIN_TOL", "latency_steps_paper", "latency_steps_tight", "paper_margin", "tight_margins"]
-
-
-def _check(gains: object) -> Gains:
-    if not isinstance(gains, Gains):
-        from .errors import OptionError
-        raise OptionError(f"gains: expected a Gains, got {type(gains).__name__}")
-    return gains
-
-
-def paper_margin(gains: Gains, dt: float, k: int) -> float:
-    """``d_c - d_phi - v_bar^2 / lam - 2 v_bar k dt`` [m]: (9) holds under ``k`` steps of
-    latency iff this is > 0 (module docstring; :data:`MARGIN_TOL`)."""
-    g = _check(gains)
-    dt = positive(dt, "dt")
-    k = positive_int(k, "k", minimum=0)
-    v = g.v_bar_eff
-    return g.d_c - g.d_phi - v * v / g.lam - 2.0 * v * k * dt
-
-
-def tight_margins(params: TightParams, gains: Gains, dt: float, k: int) -> tuple[float, float]:
-    """The tight law's two margins [m] under ``k`` steps of latency, ``(braking, creep)``:
-    ``d_c - d_b - (v_bar^2 - v_c^2) / lam - 2 v_bar k dt`` and
-    ``d_b - d_phi - 2 v_c (k + 1) dt``; both must be > 0 (module docstring)."""
-    g = _check(gains)
-    if not isinstance(params, TightParams):
-        from .errors import OptionError
-        raise OptionError(f"params: expected a TightParams, got {type(params).__name__}")
-    dt = positive(dt, "dt")
-    k = positive_int(k, "k", minimum=0)
-    v, vc, db = g.v_bar_eff, params.creep_speed, params.near_range
-    lam = g.lam if params.brake_rate is None else params.brake_rate
-    braking = g.d_c - db - (v * v - vc * vc) / lam - 2.0 * v * k * dt
-    creep = db - g.d_phi - 2.0 * vc * (k + 1) * dt
-    return braking, creep
-
+__all__ = ["MARGIN_TOL", "latency_steps_paper", "latency_steps_tight", "paper_margin",
+           "tight_margins"]
 
 #: A margin must exceed this [m] to count as positive: a condition met with equality in exact
 #: arithmetic (e.g. 0.23 - 0.21 = 2 * 0.1 * 3 * (1/30) m) can round either way.
 MARGIN_TOL = 1e-12
 
 
-def _largest(margin_at: Callable[[int], float], bound: int) -> int:
-    # the margins decrease in k: the last k >= 0 with a positive margin, -1 if none
-    k = -1
-    while k + 1 <= bound and margin_at(k + 1) > MARGIN_TOL:
+def _gains(gains: object) -> Gains:
+    if not isinstance(gains, Gains):
+        raise OptionError(f"gains: expected a Gains, got {type(gains).__name__}")
+    return gains
+
+
+def _params(params: object, g: Gains) -> TightParams:
+    if not isinstance(params, TightParams):
+        raise OptionError(f"params: expected a TightParams, got {type(params).__name__}")
+    # the structural preconditions of TightParams.check (its two inequalities are what the
+    # margins measure)
+    if not g.d_phi < params.near_range < g.d_c:
+        raise GainError(f"near_range: expected d_phi = {g.d_phi} < d_b < d_c = {g.d_c} m, got "
+                        f"{params.near_range}", equation="tight", required=g.d_phi,
+                        given=params.near_range)
+    if params.creep_speed > g.v_max:
+        raise GainError(f"creep_speed: expected <= v_max = {g.v_max} m/s, got "
+                        f"{params.creep_speed}", equation="tight", required=g.v_max,
+                        given=params.creep_speed)
+    return params
+
+
+def _delay(k: object, sampled: bool) -> int:
+    return positive_int(k, "k", minimum=0) + (1 if sampled else 0)
+
+
+def paper_margin(gains: Gains, dt: float, k: int, *, sampled: bool = True) -> float:
+    """The slack of (9) under ``k`` steps of latency at step ``dt`` [s], in m (module
+    docstring): ``d_c - d_phi - v_bar^2 / lam - 2 v_bar k' dt [- v_bar dt]`` with
+    ``k' = k + 1`` and the hold term when ``sampled``, ``k' = k`` without.  (9) holds under
+    that latency iff the slack is > :data:`MARGIN_TOL`."""
+    g = _gains(gains)
+    dt = positive(dt, "dt")
+    d = _delay(k, sampled)
+    v = g.v_bar_eff
+    hold = v * dt if sampled else 0.0
+    return g.d_c - g.d_phi - v * v / g.lam - 2.0 * v * d * dt - hold
+
+
+def tight_margins(params: TightParams, gains: Gains, dt: float, k: int, *,
+                  sampled: bool = True) -> tuple[float, float]:
+    """The tight law's two slacks [m] under ``k`` steps of latency, ``(braking, creep)``
+    (module docstring); both must be > :data:`MARGIN_TOL`."""
+    g = _gains(gains)
+    p = _params(params, g)
+    dt = positive(dt, "dt")
+    d = _delay(k, sampled)
+    kk = positive_int(k, "k", minimum=0)
+    v, vc, db = g.v_bar_eff, p.creep_speed, p.near_range
+    lam = g.lam if p.brake_rate is None else p.brake_rate
+    hold = (v - vc) * dt if sampled else 0.0
+    braking = g.d_c - db - (v * v - vc * vc) / lam - 2.0 * v * d * dt - hold
+    creep = db - g.d_phi - 2.0 * vc * (kk + 1) * dt
+    return braking, creep
+
+
+def _largest(slack_at_0: float, per_step: float) -> int:
+    # slack(k) = slack_at_0 - per_step * k: the largest k >= 0 with slack(k) > MARGIN_TOL
+    if not slack_at_0 > MARGIN_TOL:
+        return -1
+    k = math.floor((slack_at_0 - MARGIN_TOL) / per_step)
+    # the closed form up to rounding: settle it on the slack itself
+    while k > 0 and not slack_at_0 - per_step * k > MARGIN_TOL:
+        k -= 1
+    while slack_at_0 - per_step * (k + 1) > MARGIN_TOL:
         k += 1
     return k
 
 
-def latency_steps_paper(gains: Gains, dt: float, *, at_most: int = 10_000) -> int:
+def latency_steps_paper(gains: Gains, dt: float, *, sampled: bool = True) -> int:
     """The largest ``k`` for which (9) holds under ``k`` steps of latency at step ``dt`` [s];
-    ``-1`` if it fails without latency.  (``at_most`` bounds the search.)"""
-    return _largest(lambda k: paper_margin(gains, dt, k), at_most)
+    ``-1`` if it fails without latency (module docstring for ``sampled``)."""
+    g = _gains(gains)
+    s0 = paper_margin(g, dt, 0, sampled=sampled)
+    return _largest(s0, 2.0 * g.v_bar_eff * dt)
 
 
 def latency_steps_tight(params: TightParams, gains: Gains, dt: float, *,
-                        at_most: int = 10_000) -> int:
+                        sampled: bool = True) -> int:
     """The largest ``k`` for which both tight-law conditions hold under ``k`` steps of latency
-    at step ``dt`` [s]; ``-1`` if they fail without latency."""
-    return _largest(lambda k: min(tight_margins(params, gains, dt, k)), at_most)
+    at step ``dt`` [s]; ``-1`` if either fails without latency (module docstring)."""
+    g = _gains(gains)
+    b0, c0 = tight_margins(params, g, dt, 0, sampled=sampled)
+    return min(_largest(b0, 2.0 * g.v_bar_eff * dt),
+               _largest(c0, 2.0 * params.creep_speed * dt))

@@ -29,10 +29,14 @@ def main(args: argparse.Namespace) -> int:
     print(check(g))
     from ..core.latency import latency_steps_paper
     from .platform import TIME_STEP
+    def steps(k: int) -> str:
+        return f"up to k = {k}" if k >= 0 else "not even at k = 0"
+
     for dt, where in ((TIME_STEP, "the Robotarium's step"), (0.05, "the open-plane study's")):
-        k = latency_steps_paper(g, dt)
-        print(f"latency: (9) with k steps of delay holds up to k = {k} at dt = {dt} s ({where})"
-              if k >= 0 else f"latency: (9) fails without delay at dt = {dt} s ({where})")
+        print(f"latency of k steps at dt = {dt} s ({where}): (9) holds "
+              f"{steps(latency_steps_paper(g, dt))} sampled, "
+              f"{steps(latency_steps_paper(g, dt, sampled=False))} in continuous time "
+              "(core/latency.py)")
     for p in (GTERNAL, GRITSBOT_V1):
         print(f"-- {p.name}")
         print(check_platform(g, p))
