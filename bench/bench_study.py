@@ -24,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from robotarium_agg.studies.robustness import METHODS, RobustnessRun, simulate
+from robotarium_agg.studies.robustness import GRID_METHODS, METHODS, RobustnessRun, simulate
 
 
 def load() -> str:
@@ -41,7 +41,7 @@ def same(a: dict[str, float], b: dict[str, float]) -> bool:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 800])
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=list(GRID_METHODS), choices=list(METHODS))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--duration", type=float, default=150.0)
     ap.add_argument("--fault", default="cone_false_negative")

@@ -414,3 +414,14 @@ def test_install_plugs_the_compiled_filter_into_the_study_methods(nb, libm, monk
         assert a.keys() == b.keys()
         for key in a:
             assert a[key] == b[key] or (math.isnan(a[key]) and math.isnan(b[key])), key
+
+
+def test_compiled_filter_refuses_records_of_another_size(nb):
+    from robotarium_agg.core.errors import ShapeError
+    from robotarium_agg.core.sign_filter import FILTER_PAPER_SCALE, SignFilterState
+    rng = np.random.default_rng(0)
+    st = SignFilterState(FILTER_PAPER_SCALE, 3)
+    with pytest.raises(ShapeError, match="3 agents"):
+        nb.filter_apply(st, _filter_record(rng, 2, 0.5), _filter_record(rng, 3, 0.5))
+    with pytest.raises(ShapeError, match="3 agents"):
+        nb.filter_apply(st, _filter_record(rng, 3, 0.5), _filter_record(rng, 4, 0.5))

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robotarium_agg.core.errors import ValueRangeError
+from robotarium_agg.core.errors import ShapeError, ValueRangeError
 from robotarium_agg.core.pair_monitor import DENSE_MAX, PairMonitor
 from robotarium_agg.studies.comparison import _pair_check
 
@@ -82,3 +82,21 @@ def test_bad_arguments_are_named(kw, name):
     args = {"n": 100, "d_phi": D_PHI, **kw}
     with pytest.raises(ValueRangeError, match=name):
         PairMonitor(args.pop("n"), args.pop("d_phi"), **args)
+
+
+@pytest.mark.parametrize("xy", [np.zeros((2, 99)), np.zeros((99, 2)), np.zeros((2, 100), int),
+                                [[0.0] * 100, [0.0] * 100]])
+def test_positions_of_the_wrong_shape_or_type_are_refused(xy):
+    with pytest.raises(ShapeError, match="xy"):
+        PairMonitor(100, D_PHI).check(xy)
+    with pytest.raises(ShapeError, match="xy"):
+        PairMonitor(100, D_PHI).contacts(xy)
+
+
+def test_the_compiled_cell_search_gives_the_same_numbers():
+    nb = pytest.importorskip("robotarium_agg.sim.numba_path")
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(5)
+    ref, fast = PairMonitor(300, D_PHI), PairMonitor(300, D_PHI, cell_pairs=nb.cell_pairs)
+    for xy in _walk(rng, 300, 40):
+        assert fast.check(xy) == ref.check(xy)

@@ -350,3 +350,15 @@ def test_rps_fault_run_takes_a_filter_only_for_the_filtered_methods():
                        sign_filter=FILTER_CONFIRMED)
     assert own.sign_filter.params == FILTER_PAPER_SCALE
     assert over.sign_filter.params == FILTER_CONFIRMED
+
+
+def test_records_of_another_size_are_refused():
+    st = SignFilterState(FILTER_PAPER_SCALE, 3)
+    two = meas([1, -1], [False, True], [0, 1])
+    three = meas([1, -1, 1], [False, True, False], [0, 1, 0])
+    with pytest.raises(ShapeError, match="meas: expected a record of 3 agents"):
+        st.apply(two, three)
+    with pytest.raises(ShapeError, match="near"):
+        st.apply(three, two)
+    with pytest.raises(ShapeError, match="near: expected SignMeasurements"):
+        st.apply(three, "near")

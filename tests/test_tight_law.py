@@ -343,7 +343,7 @@ def test_exit_turn_off_is_the_plain_law_and_reset_forgets_it():
     plain, off = TightController(G, n, P), TightController(G, n, dataclasses.replace(
         P, exit_turn_steps=0))
     on = TightController(G, n, dataclasses.replace(P, exit_turn_steps=5))
-    diverged = False
+    diverged = committed = False
     for step in range(200):
         fov = rng.random(n) < 0.3
         m = meas(np.where(rng.random(n) < 0.5, -1, 1), fov,
@@ -356,8 +356,8 @@ def test_exit_turn_off_is_the_plain_law_and_reset_forgets_it():
         np.testing.assert_array_equal(a[0], c[0])         # the exit turn never changes v
         assert np.all(np.abs(c[1]) == np.abs(a[1]))       # nor |u|
         diverged |= bool(np.any(c[1] != a[1]))
-    assert diverged
-    assert on.exit_left.any() or on.was_inside.any()
+        committed |= bool(on.exit_left.any())
+    assert diverged and committed
     on.reset()
     assert not on.exit_left.any() and not on.was_inside.any() and not on.exit_sign.any()
 
@@ -366,6 +366,22 @@ def test_exit_turn_off_is_the_plain_law_and_reset_forgets_it():
 def test_exit_turn_steps_validated(bad):
     with pytest.raises(ValueRangeError, match="exit_turn_steps"):
         TightParams(near_range=0.75, creep_speed=0.6, exit_turn_steps=bad)
+
+
+def test_exit_turn_methods_same_on_both_back_ends():
+    # the filtered law with the exit turn, and the compiled back end (its filter kernel):
+    # the same metrics as numpy (where numba's libm agrees, as for the other methods)
+    pytest.importorskip("numba")
+    from dataclasses import replace as _replace
+
+    from robotarium_agg.sim import numba_path
+    from robotarium_agg.studies.robustness import RobustnessRun, simulate
+    if not numba_path.libm_agrees():
+        pytest.skip("numba's sin/cos/exp differ from numpy's here: whole runs not compared")
+    for method in ("ours_exit", "ours_filtered_exit"):
+        run = RobustnessRun("latency", 2.0, method, 20, 1, 20.0)
+        a, b = simulate(run), simulate(_replace(run, backend="numba"))
+        assert all(a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])) for k in a), method
 
 
 @pytest.mark.slow

@@ -17,7 +17,10 @@ bit for bit:
   ``_pair_check`` applies to the tree's ``query_pairs(d_phi)``.  The list's radius is at
   least ``d_phi``, so every such pair is listed.
 
-Up to :data:`DENSE_MAX` agents every pair is compared (no list).  numpy and scipy only.
+Up to :data:`DENSE_MAX` agents every pair is compared (no list).  "Bit for bit" is the
+tests' finding on this platform (scipy's distance sums two squares and takes one ``sqrt``, as
+here; a build that fused the multiply-adds could differ in the last bit).  numpy and scipy
+only.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ValueRangeError
+from .errors import ShapeError, ValueRangeError
 from .neighbours import NeighbourList
 from .validate import positive, positive_int
 
@@ -101,6 +104,10 @@ class PairMonitor:
     def check(self, xy: FloatArray) -> tuple[float, int]:
         """``(closest pair distance [m], number of pairs closer than d_phi)`` for positions
         ``xy`` (2, N) [m]; the numbers of ``_pair_check(xy, d_phi)`` (its ``len(pairs)``)."""
+        if not (isinstance(xy, np.ndarray) and xy.shape == (2, self.n) and xy.dtype.kind == "f"):
+            got = (f"{type(xy).__name__}" if not isinstance(xy, np.ndarray)
+                   else f"shape {xy.shape}, dtype {xy.dtype}")
+            raise ShapeError(f"xy: expected a float array of shape (2, {self.n}) [m], got {got}")
         dx, dy, bound = self._deltas(xy)
         if dx.size:
             d2 = dx * dx + dy * dy

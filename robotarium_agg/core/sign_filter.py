@@ -271,6 +271,12 @@ class SignFilterState:
               ) -> tuple[SignMeasurements, SignMeasurements]:
         """Filter one step's far record and near record (the near sensor's homing bits are
         passed through: the tight law reads only its in-cone bit and sgn delta)."""
+        for name, rec in (("meas", meas), ("near", near)):
+            if not isinstance(rec, SignMeasurements):
+                raise ShapeError(f"{name}: expected SignMeasurements, got {type(rec).__name__}")
+            if rec.n != self.n:
+                raise ShapeError(f"{name}: expected a record of {self.n} agents (the filter's "
+                                 f"n), got {rec.n}")
         if self.kernel is not None:
             return self.kernel(self, meas, near)
         p = self.params

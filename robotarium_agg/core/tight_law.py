@@ -59,9 +59,13 @@ from the outward direction and ``c = kappa dt``, the delayed free law gives
 ``e(t+1) = e(t) + c sgn(e(t-1))``, whose pair ``{a, a - c}`` repeats for ever, and the geometry
 (``-v sin(e) / R`` per second) draws ``e`` onto it.  A committed turn of ``m c`` rad takes the
 heading off that orbit; from there the free law turns the agent round as it does without delay.
-The rule uses the agent's own in-ring bit and its own last command, nothing else.  Without
-latency it changes nothing in the study's no-fault runs checked (seeds 0-11 at N = 20: the
-same metrics as without it).
+The rule uses the agent's own in-ring bit and its own last command, nothing else.  In the
+study's no-fault runs checked it changed nothing (seeds 0-11 at N = 20: the same metrics as
+without it); in the two seeds traced it never fired: without a fault the agents do not leave
+the ring (inside it they creep at ``v_c`` on orbits of radius ``v_c / kappa`` = 1 m, well
+inside ``R_th`` = 5 m).
+Faults that toggle the in-ring bit (in-ring flips) set it off spuriously; what that costs is
+measured in docs/robustness.md ("The exit turn").
 
 Conditions (the analogues of (7)-(9); :class:`TightParams` checks the first two):
 

@@ -70,7 +70,7 @@ from ..core.controller import (
     authors_free_speed,
     check_step_inputs,
 )
-from ..core.errors import BackendUnavailableError
+from ..core.errors import BackendUnavailableError, ShapeError
 from ..core.neighbours import MAX_CELLS_PER_AGENT, NeighbourList
 from ..core.sensing import (
     _CROSS_ALPHA_MAX,
@@ -824,6 +824,9 @@ def filter_apply(state: Any, meas: SignMeasurements, near: SignMeasurements
     agent of the same rules in the same order, the state updated in place (integer and bit
     logic only, so the same records and state, exactly; ``tests/test_numba_path.py``)."""
     p, n = state.params, state.n
+    if meas.n != n or near.n != n:   # the kernel loops over the record: no bounds checks
+        raise ShapeError(f"meas, near: expected records of {n} agents (the filter's n), got "
+                         f"{meas.n} and {near.n}")
     out_fov = np.empty(n, dtype=bool)
     out_sd = np.empty(n, dtype=np.int8)
     out_near_sd = np.empty(n, dtype=np.int8)

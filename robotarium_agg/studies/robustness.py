@@ -16,12 +16,12 @@ Metrics are those of the compactness study (:mod:`robotarium_agg.core.aggregatio
 ``min_pair_m``                 smallest pair distance over every step [m]
 ``collisions``                 pairs closer than ``d_phi``, counted per pair per step (as in the
                                Fig. 7 sweep's ``collision_pair_steps``)
+``success``                    largest cluster >= 90 % and ``min_pair_m >= d_phi``
 
 Both pair metrics come from the sensing's own pair search where it sees the true poses, and
 otherwise (pose noise; every contact count) from a
 :class:`~robotarium_agg.core.pair_monitor.PairMonitor` on the true positions: a tree per step's
 numbers, bit for bit (until 22 Dec 2026 the study built that tree every step).
-``success``                    largest cluster >= 90 % and ``min_pair_m >= d_phi``
 
 With :class:`~robotarium_agg.core.faults.DeadRobots` the aggregation metrics are taken over the
 live robots (a dead robot cannot join an aggregate); ``min_pair_m`` and ``collisions`` over
@@ -193,8 +193,8 @@ def simulate(run: RobustnessRun, gains: Gains = TABLE_I_SIMULATION, *,
     step and per sensor, the method the study's results up to 22 Dec 2026 were computed with.
     Both give the same metrics bit for bit (``tests/test_robustness_study.py``).
 
-    ``run.backend = "numba"`` compiles the neighbour lists' build, both listed sensors and the
-    integrator (:func:`robotarium_agg.sim.numba_path.install`, the ``[fast]`` extra); the
+    ``run.backend = "numba"`` compiles the neighbour lists' build, both listed sensors, the
+    sign filter of the filtered laws and the integrator (:func:`robotarium_agg.sim.numba_path.install`, the ``[fast]`` extra); the
     metrics are those of ``"numpy"`` bit for bit where numba's ``sin``/``cos`` agree with
     numpy's (:func:`~robotarium_agg.sim.numba_path.libm_agrees`; tested), as for
     :class:`~robotarium_agg.sim.world.SwarmSim`.

@@ -103,6 +103,10 @@ TIGHT_PARAMS_NAME = "TIGHT_GTERNAL"
 def _tight_params() -> dict[str, str]:
     from ..core import tight_law
     p: tight_law.TightParams = getattr(tight_law, TIGHT_PARAMS_NAME)
+    if p.exit_turn_steps:
+        # the submission carries tight_law() only, not the exit turn's memory
+        raise NotImplementedError(f"{TIGHT_PARAMS_NAME}: the exit turn (exit_turn_steps = "
+                                  f"{p.exit_turn_steps}) is not in the submission template")
     return {"params_name": TIGHT_PARAMS_NAME, "near_range": repr(p.near_range),
             "near_half_angle": repr(p.near_half_angle), "creep_speed": repr(p.creep_speed),
             "ring_cap": repr(bool(p.ring_cap)), "ring_hold": repr(bool(p.ring_hold)),
