@@ -282,6 +282,12 @@ def test_rerun_rows_confirms_the_csv_and_catches_a_changed_metric(tmp_path, caps
         w.writerows(rows)
     assert rerun.main(args) == 1
     assert "DIFFERS" in capsys.readouterr().out
+    # the filters narrow the sample: the changed row is a flip_all row of the paper's law
+    assert rerun.main([*args, "--faults", "flip_all", "--methods", "paper"]) == 1
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:   # no rows left: the sizes message
+        rerun.main([*args, "--methods", "ours"])
+    assert exc.value.code == 2 and "none of its" in capsys.readouterr().err
     for bad, what in (([str(tmp_path / "none.csv"), "--sizes", "6"], "no such file"),
                       ([str(path), "--sizes", "7"], "none of its"),
                       ([str(path), "--sizes", "6", "--per-size", "0"], "per-size")):

@@ -5,10 +5,13 @@ method, n, seed; the duration is in the row), so the same code must give the sam
 every metric column.  Rows of earlier code (``method@commit``) and failed rows are skipped.
 
     python experiments/robustness/rerun_rows.py docs/data/robustness/results.csv \\
-        --sizes 200 800 --per-size 5 --seed 0 [--backend numba] [--tree]
+        --sizes 200 800 --per-size 5 --seed 0 [--backend numba] [--tree] \\
+        [--faults pose_position pose_heading] [--methods ours_filtered] [--collided]
 
 ``--tree`` re-runs with a k-d tree per step and sensor (``neighbour_skin=None``) instead of the
-neighbour lists.  Exits 1 if any row differs, 2 on bad arguments (no such file, no rows of
+neighbour lists.  ``--faults``, ``--methods`` and ``--collided`` (rows with a collision only)
+narrow the rows sampled from, e.g. to the runs whose pair metrics come from
+:class:`~robotarium_agg.core.pair_monitor.PairMonitor` (pose faults, collisions).  Exits 1 if any row differs, 2 on bad arguments (no such file, no rows of
 those sizes).
 """
 
@@ -38,12 +41,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="of the sampling")
     p.add_argument("--backend", choices=BACKENDS, default="numpy")
     p.add_argument("--tree", action="store_true", help="a k-d tree per step, no lists")
+    p.add_argument("--faults", nargs="+", default=None, help="sample only rows of these faults")
+    p.add_argument("--methods", nargs="+", default=None, help="sample only rows of these laws")
+    p.add_argument("--collided", action="store_true", help="sample only rows with a collision")
     a = p.parse_args(argv)
     if not Path(a.csv).is_file():
         p.error(f"csv: expected a study's results.csv, got {a.csv!r} (no such file)")
     if a.per_size < 1:
         p.error(f"--per-size: expected >= 1, got {a.per_size}")
-    rows = [r for r in load_results(a.csv) if "@" not in r["method"] and r["status"] == "ok"]
+    rows = [r for r in load_results(a.csv) if "@" not in r["method"] and r["status"] == "ok"
+            and (a.faults is None or r["fault"] in a.faults)
+            and (a.methods is None or r["method"] in a.methods)
+            and (not a.collided or int(r["collisions"]) > 0)]
     rng = random.Random(a.seed)
     pick = []
     for n in a.sizes:
