@@ -45,6 +45,21 @@ def test_cli_names_are_the_study_faults_and_every_kind_has_six_levels() -> None:
         assert set(k.quick) <= set(k.levels)
 
 
+def test_missing_runs_counts_what_a_resumed_study_would_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from robotarium_agg.studies.robustness import missing_runs
+    cfg = RobustnessConfig(("flip_all",), ("paper",), (6, 8), (0, 1), 3.0, quick=True)
+    per_seed = 1 + len(cfg.levels("flip_all"))          # the no-fault run + the levels
+    assert missing_runs([], cfg) == {6: 2 * per_seed, 8: 2 * per_seed}
+    run_study(replace(cfg, sizes=(6,), seeds=(0,)), tmp_path, executor="serial")
+    rows = load_results(tmp_path / "results.csv")
+    assert missing_runs(rows, cfg) == {6: per_seed, 8: 2 * per_seed}
+    rows[0]["status"] = "error: GainError: ..."          # a failed row has been tried
+    assert missing_runs(rows, cfg) == {6: per_seed, 8: 2 * per_seed}
+    full = missing_runs([])                                # the full grid, nothing run
+    assert set(full) == {20, 200, 800}
+    assert sum(full.values()) == len(expand(RobustnessConfig.preset("full"))) == 28440
+
+
 def test_presets_run_the_grid_methods_and_the_exit_turn_only_on_request() -> None:
     from robotarium_agg.studies.robustness import GRID_METHODS
     assert GRID_METHODS == ("paper", "ours", "ours_filtered", "ours_confirmed")

@@ -78,6 +78,7 @@ __all__ = [
     "expand",
     "goals",
     "load_results",
+    "missing_runs",
     "plot_curves",
     "points",
     "report",
@@ -642,6 +643,31 @@ def seed_coverage_table(cov: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def missing_runs(rows: Sequence[Mapping[str, str]],
+                 config: RobustnessConfig | None = None) -> dict[int, int]:
+    """Runs of ``config`` (default: the ``full`` preset) without a row in ``rows``, per N.
+
+    A row of any status counts (a failed run has been tried: re-running gives the same
+    error), so what is left is what a resumed study would still run."""
+    cfg = RobustnessConfig.preset("full") if config is None else config
+    have = {tuple(r[k] for k in KEY) for r in rows}
+    out = dict.fromkeys(cfg.sizes, 0)
+    for r in expand(cfg):
+        if r.key not in have:
+            out[r.n] += 1
+    return out
+
+
+def _missing_line(rows: Sequence[Mapping[str, str]]) -> str:
+    full = RobustnessConfig.preset("full")
+    miss = missing_runs(rows, full)
+    total = len(expand(full))
+    by_n = ", ".join(f"{v:,} at N = {n}" for n, v in miss.items())
+    return (f"\nThe `--full` grid ({len(full.seeds)} seeds, {total:,} runs): "
+            f"{total - sum(miss.values()):,} have a row, {sum(miss.values()):,} do not "
+            f"({by_n}).\n")
+
+
 def report(out_dir: str | os.PathLike[str]) -> str:
     """Write ``breaking_points.md`` and the figures from ``results.csv``; returns the markdown."""
     d = Path(out_dir)
@@ -655,7 +681,8 @@ def report(out_dir: str | os.PathLike[str]) -> str:
             "\n## Goals\n\n| method | N | goal | value | met |\n|---|---|---|---|---|\n" +
             "".join(f"| {x['method']} | {x['n']} | {x['goal']} | {x['value']} | "
                     f"{'yes' if x['met'] else 'no'} |\n" for x in g) +
-            "\n## Seeds run\n\n" + seed_coverage_table(seed_coverage(rows)))
+            "\n## Seeds run\n\n" + seed_coverage_table(seed_coverage(rows)) +
+            _missing_line(rows))
     (d / "breaking_points.md").write_text(text)
     if rows:
         plot_curves(rows, d)
