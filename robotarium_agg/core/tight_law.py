@@ -249,7 +249,8 @@ TIGHT_PAPER_SCALE = TightParams(near_range=0.75, creep_speed=0.6)
 TIGHT_GTERNAL = TightParams(near_range=0.23, creep_speed=0.1, ring_hold=True)
 #: ``TIGHT_PAPER_SCALE`` with the exit turn (10 steps, 0.5 s at dt = 0.05 s: a 0.3 rad turn at
 #: kappa = 0.6 rad/s), the remedy for the latency escape (docs/robustness.md; method
-#: ``ours_exit`` of the robustness study).  10 and 20 steps gave the same runs on seeds 0-11.
+#: ``ours_exit`` of the robustness study).  At 1 and 3 steps of latency (N = 20, seeds 0-11)
+#: 10 and 20 steps gave identical runs, at 5 steps 11 of 12 (the same successes, 0 of 12).
 TIGHT_EXIT = TightParams(near_range=0.75, creep_speed=0.6, exit_turn_steps=10)
 
 
