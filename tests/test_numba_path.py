@@ -390,6 +390,8 @@ def test_compiled_sign_filter_equals_the_numpy_filter(nb, params):
             np.testing.assert_array_equal(ref.count[c], fast.count[c], err_msg=f"count {c}")
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four 20 s rollouts at N = 200: CI runs it in the slow subset
 def test_install_plugs_the_compiled_filter_into_the_study_methods(nb, libm, monkeypatch):
     if not libm:
         pytest.skip("numba's sin/cos/exp differ from numpy's on this machine: whole runs are "

@@ -368,6 +368,8 @@ def test_exit_turn_steps_validated(bad):
         TightParams(near_range=0.75, creep_speed=0.6, exit_turn_steps=bad)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # four 20 s rollouts: CI runs it in the slow subset
 def test_exit_turn_methods_same_on_both_back_ends():
     # the filtered law with the exit turn, and the compiled back end (its filter kernel):
     # the same metrics as numpy (where numba's libm agrees, as for the other methods)
