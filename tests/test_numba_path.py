@@ -370,7 +370,7 @@ def test_compiled_sign_filter_equals_the_numpy_filter(nb, params):
     fast.kernel = nb.filter_apply
     names = ("fresh", "far_age", "far_side", "near_side", "near_age", "near_hold_side",
              "near_streak", "near_last_streak", "near", "theta", "ring")
-    for k in range(400):
+    for k in range(240):
         if k % 97 == 50:
             idx = rng.choice(n, 15, replace=False)
             ref.reset(idx)

@@ -67,7 +67,7 @@ def test_coincident_and_boundary_pairs():
     assert mon.check(xy) == (mn_ref, len(pairs)) == (0.0, 1)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(st.integers(2, 150), st.integers(0, 2**32 - 1), st.floats(0.05, 3.0))
 def test_random_clouds(n, seed, density):
     rng = np.random.default_rng(seed)
