@@ -87,8 +87,9 @@ def random_batch(n: int, k: int, rng: np.random.Generator, degenerate: bool, d_m
 
 
 @pytest.mark.parametrize("degenerate", [
-    False,
-    # the degenerate states' enumeration: CI runs it in the slow subset
+    # both enumerations are CI's slow subset (default suite budget); the cvxpy comparison
+    # below stays in the default suite
+    pytest.param(False, marks=[pytest.mark.slow, pytest.mark.ci_slow]),
     pytest.param(True, marks=[pytest.mark.slow, pytest.mark.ci_slow])])
 def test_agent_qps_equal_brute_force_enumeration(degenerate):
     rng = np.random.default_rng(11 if degenerate else 10)
@@ -357,6 +358,8 @@ def test_ldl_nearly_coincident_cluster_and_coincident_agents():
     np.testing.assert_array_equal(out, 0.0)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 def test_ldl_warm_start_carried_across_pair_set_rebuilds():
     """skin = 0: the pair set is rebuilt whenever it changes; the multipliers are carried by
     pair (i, j). Every call equals a fresh object's answer (1e-8 m/s), and reset() makes the

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 
+import pytest
+
 from robotarium_agg.studies.compactness import (
     COLUMNS,
     METHODS,
@@ -15,6 +17,8 @@ from robotarium_agg.studies.compactness import (
 )
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 def test_every_method_runs_and_is_deterministic(tmp_path):
     for m in METHODS:
         t = Task(m, 10, 3, 4.0, 0.02, 1.0, (2000, 60.0))

@@ -179,6 +179,8 @@ def test_rollout_centroid_invariant_and_agents_end_in_theorem_ball():
     assert radius[-1] <= (25 - 1) / 25 * eps                      # the (N-1)/N-sharpened form
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 15), p=gp_params)
 def test_theorem_ball_for_random_swarms(seed, n, p):
@@ -242,6 +244,8 @@ def test_linear_target_term_moves_centroid_geometrically_to_target():
     assert np.hypot(*(r.final - o[:, None])).max() <= cohesion_bound(p)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 def test_saturated_swarm_aggregates_around_target():
     """With the saturated target term and v_max = 2 m/s (Table I), the swarm contracts
     (GP03 cohesion) and its centroid reaches O: at an unsaturated equilibrium

@@ -150,7 +150,10 @@ def test_weights_are_normalized_inverse_distances():
 
 # ------------------------------------------------------------------ claims
 
-@pytest.mark.parametrize("d0", [1.0, 5.0, 15.0, 19.9])
+@pytest.mark.parametrize("d0", [
+    1.0, 19.9,
+    # the middle distances: CI's slow subset (default suite budget)
+    *(pytest.param(d, marks=[pytest.mark.slow, pytest.mark.ci_slow]) for d in (5.0, 15.0))])
 def test_two_agents_converge_to_zero_crossing(d0):
     """f(d*) = 0 with f' < 0 there: d* is the (stable) equilibrium spacing of two agents.
     From both sides (repulsion below, attraction above), with saturation on, no target term."""
@@ -244,6 +247,8 @@ def test_n2000_neighbour_query_matches_reference_sample():
 
 # ------------------------------------------------------------------ obstacles
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 def test_obstacle_stand_off_balances_the_target_pull():
     """A point obstacle between an agent and O: the agent stops where the repulsive f equals
     the saturated target pull v_t = 2 m/s, i.e. at d = sqrt(c ln((a+b)/(a+v_t))) = 9.16 m."""

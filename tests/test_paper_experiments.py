@@ -104,6 +104,8 @@ def test_fig5_reduced_finds_three_kinds(tmp_path: Path) -> None:
     _pngs_ok(tmp_path, m)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 @pytest.mark.parametrize("config", ["fig6a_path_markers.json", "fig6b_obstacles.json"])
 def test_fig6_reduced_keeps_clear_of_obstacles(tmp_path: Path, config: str) -> None:
     fig6 = _load("fig6_obstacles")
@@ -116,6 +118,8 @@ def test_fig6_reduced_keeps_clear_of_obstacles(tmp_path: Path, config: str) -> N
     _pngs_ok(tmp_path, m)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_slow  # a long rollout: CI's slow subset (default suite budget)
 def test_enter_ring_reduced_every_agent_reaches_O(tmp_path: Path) -> None:
     er = _load("enter_ring_500")
     m = er.run(seed=1, out=tmp_path, progress=False, overrides=dict(
