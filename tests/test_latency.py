@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -10,12 +11,19 @@ import pytest
 from robotarium_agg.core.errors import GainError, OptionError, ValueRangeError
 from robotarium_agg.core.gains import TABLE_I_SIMULATION, preset
 from robotarium_agg.core.latency import (
+    brake_rate_for_latency,
     latency_steps_paper,
     latency_steps_tight,
+    latency_tolerant,
     paper_margin,
     tight_margins,
 )
-from robotarium_agg.core.tight_law import TIGHT_GTERNAL, TIGHT_PAPER_SCALE, TightParams
+from robotarium_agg.core.tight_law import (
+    TIGHT_GTERNAL,
+    TIGHT_LATENCY2,
+    TIGHT_PAPER_SCALE,
+    TightParams,
+)
 
 G = TABLE_I_SIMULATION   # v_max 2, lam 2.1, d_c 2.5, d_phi 0.5
 
@@ -102,3 +110,61 @@ def test_wrong_types_and_impossible_params_are_refused():
         latency_steps_tight(TightParams(near_range=0.75, creep_speed=2.5), G, 0.05)
     with pytest.raises(GainError, match="near_range"):
         latency_steps_tight(TightParams(near_range=3.0, creep_speed=0.6), G, 0.05)
+
+
+# ------------------------------------------------------------------ designing for a latency
+
+def test_brake_rate_for_latency_hand_values():
+    # (v_bar^2 - v_c^2) = 4 - 0.36 = 3.64; d_c - d_b = 1.75 m
+    # sampled, k = 2: 1.75 - 2 * 2 * 3 * 0.05 - (2 - 0.6) * 0.05 = 1.08 m
+    assert brake_rate_for_latency(TIGHT_PAPER_SCALE, G, 0.05, 2) == pytest.approx(3.64 / 1.08)
+    # continuous, k = 2: 1.75 - 2 * 2 * 2 * 0.05 = 1.35 m
+    assert brake_rate_for_latency(TIGHT_PAPER_SCALE, G, 0.05, 2,
+                                  sampled=False) == pytest.approx(3.64 / 1.35)
+    # at exactly that rate the braking slack is zero
+    p = TightParams(near_range=0.75, creep_speed=0.6,
+                    brake_rate=brake_rate_for_latency(TIGHT_PAPER_SCALE, G, 0.05, 2))
+    assert tight_margins(p, G, 0.05, 2)[0] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("sampled", [True, False])
+@pytest.mark.parametrize("k", [0, 1, 2, 3])
+def test_latency_tolerant_meets_both_conditions_at_k(k, sampled):
+    p = latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, k, sampled=sampled)
+    braking, creep = tight_margins(p, G, 0.05, k, sampled=sampled)
+    assert braking > 0 and creep > 0
+    assert latency_steps_tight(p, G, 0.05, sampled=sampled) >= k
+    # only the brake rate changed, and it is headroom x the zero-slack rate (or the gains' lam)
+    assert dataclasses.replace(p, brake_rate=None) == TIGHT_PAPER_SCALE
+    need = brake_rate_for_latency(TIGHT_PAPER_SCALE, G, 0.05, k, sampled=sampled)
+    assert p.brake_rate == pytest.approx(max(G.lam, 1.05 * need))
+
+
+def test_latency_tolerant_keeps_a_rate_that_is_already_enough():
+    hard = TightParams(near_range=0.75, creep_speed=0.6, brake_rate=50.0)
+    assert latency_tolerant(hard, G, 0.05, 2) == hard
+
+
+def test_latency_tolerant_refuses_what_no_brake_rate_can_mend():
+    # creep: 2 v_c (k + 1) dt = 0.3 m > d_b - d_phi = 0.25 m at k = 4, whatever the rate
+    with pytest.raises(GainError, match="creep_speed") as e:
+        latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, 4)
+    assert e.value.equation == "tight"
+    # the delay alone closes d_c - d_b = 1.75 m: 2 * 2 * 9 * 0.05 + 0.07 = 1.87 m at k = 8
+    with pytest.raises(GainError, match="no brake rate"):
+        brake_rate_for_latency(TIGHT_PAPER_SCALE, G, 0.05, 8)
+    for bad in (1.0, 0.5):
+        with pytest.raises(ValueRangeError, match="headroom"):
+            latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, 1, headroom=bad)
+    with pytest.raises(ValueRangeError, match="k"):
+        brake_rate_for_latency(TIGHT_PAPER_SCALE, G, 0.05, -1)
+    with pytest.raises(OptionError, match="params"):
+        latency_tolerant(G, G, 0.05, 1)
+
+
+def test_the_latency2_preset_is_the_design_for_two_steps():
+    assert latency_steps_tight(TIGHT_LATENCY2, G, 0.05) == 2
+    assert latency_steps_tight(TIGHT_PAPER_SCALE, G, 0.05) == -1
+    assert TIGHT_LATENCY2.brake_rate >= latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, 2).brake_rate
+    assert dataclasses.replace(TIGHT_LATENCY2, brake_rate=None) == TIGHT_PAPER_SCALE
+    TIGHT_LATENCY2.check(G, 0.05)   # and the law's own conditions (k = 0, continuous)

@@ -328,3 +328,19 @@ def test_cli_passes_the_backend_to_every_run(monkeypatch, tmp_path, extra, backe
                "--seeds", "1", "--faults", "dead", "--methods", "paper", "--quiet", *extra])
     assert rc == 0 and len(seen) == 1 and seen[0].backend == backend
     assert {r.backend for r in expand(seen[0])} == {backend}
+
+
+@pytest.mark.slow
+@pytest.mark.ci_slow  # two runs at N = 200 (a few seconds each with numba)
+def test_braking_designed_for_two_steps_removes_the_latency_collisions() -> None:
+    """N = 200, seed 4, 2 steps of latency: ``ours`` (lam = 2.1, no latency margin) has pairs
+    closer than d_phi; ``ours_latency2`` (TIGHT_LATENCY2, the sampled braking condition met at
+    k = 2) has none, and still aggregates (docs/robustness.md, "braking designed for a
+    latency")."""
+    backend = "numba" if importlib.util.find_spec("numba") else "numpy"
+    runs = {m: simulate(RobustnessRun("latency", 2.0, m, 200, 4, 150.0, backend=backend))
+            for m in ("ours", "ours_latency2")}
+    assert runs["ours"]["collisions"] > 0 and runs["ours"]["min_pair_m"] < 0.5
+    assert runs["ours_latency2"]["collisions"] == 0
+    assert runs["ours_latency2"]["min_pair_m"] >= 0.5
+    assert runs["ours_latency2"]["success"] == 1

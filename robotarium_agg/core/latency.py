@@ -34,20 +34,29 @@ outside the cone, is not covered at any latency).  At the paper's simulation sca
 ``dt`` = 0.05 s) the sampled conditions fail for both laws even without latency, and the
 continuous ones at one step (docs/robustness.md).
 
+**Designing for a latency** (:func:`brake_rate_for_latency`, :func:`latency_tolerant`): of the
+braking condition's terms only the brake rate is free once ``d_c``, ``d_b``, ``v_bar`` and
+``v_c`` are fixed, so a tight law meant to survive ``k`` steps brakes at
+``lam > (v_bar^2 - v_c^2) / (d_c - d_b - 2 v_bar k' dt - hold)``; the creep condition does not
+involve ``lam`` and must hold as it is.  A robot knows its own pipeline's delay, so choosing
+``k`` needs no communication.  ``TIGHT_LATENCY2`` (:mod:`robotarium_agg.core.tight_law`) is
+the paper-scale law designed this way for 2 steps at ``dt`` = 0.05 s.
+
 Units: m, s, steps.  Pure functions.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-from .errors import GainError, OptionError
+from .errors import GainError, OptionError, ValueRangeError
 from .gains import Gains
 from .tight_law import TightParams
 from .validate import positive, positive_int
 
-__all__ = ["MARGIN_TOL", "latency_steps_paper", "latency_steps_tight", "paper_margin",
-           "tight_margins"]
+__all__ = ["MARGIN_TOL", "brake_rate_for_latency", "latency_steps_paper", "latency_steps_tight",
+           "latency_tolerant", "paper_margin", "tight_margins"]
 
 #: A margin must exceed this [m] to count as positive: a condition met with equality in exact
 #: arithmetic (e.g. 0.23 - 0.21 = 2 * 0.1 * 3 * (1/30) m) can round either way.
@@ -139,3 +148,50 @@ def latency_steps_tight(params: TightParams, gains: Gains, dt: float, *,
     b0, c0 = tight_margins(params, g, dt, 0, sampled=sampled)
     return min(_largest(b0, 2.0 * g.v_bar_eff * dt),
                _largest(c0, 2.0 * params.creep_speed * dt))
+
+
+def brake_rate_for_latency(params: TightParams, gains: Gains, dt: float, k: int, *,
+                           sampled: bool = True) -> float:
+    """The brake rate [m/s^2] at which the tight law's braking slack under ``k`` steps of
+    latency is exactly zero (module docstring, "designing for a latency"):
+    ``(v_bar^2 - v_c^2) / (d_c - d_b - 2 v_bar k' dt - hold)``.  Any rate above it meets the
+    braking condition at ``k``; the creep condition is not involved (see
+    :func:`latency_tolerant`).  Raises :class:`GainError` if no finite rate does, i.e. the
+    agents close ``d_c - d_b`` during the delay alone."""
+    g = _gains(gains)
+    p = _params(params, g)
+    dt = positive(dt, "dt")
+    d = _delay(k, sampled)
+    v, vc, db = g.v_bar_eff, p.creep_speed, p.near_range
+    hold = (v - vc) * dt if sampled else 0.0
+    room = g.d_c - db - 2.0 * v * d * dt - hold
+    if not room > MARGIN_TOL:
+        raise GainError(f"k: {k} steps of latency at dt = {dt} s close {2.0 * v * d * dt + hold:.3g}"
+                        f" m before braking starts, expected less than d_c - d_b = "
+                        f"{g.d_c - db:.3g} m; no brake rate meets the braking condition",
+                        equation="tight", required=g.d_c - db, given=2.0 * v * d * dt + hold)
+    return max(v * v - vc * vc, 0.0) / room
+
+
+def latency_tolerant(params: TightParams, gains: Gains, dt: float, k: int, *,
+                     sampled: bool = True, headroom: float = 1.05) -> TightParams:
+    """``params`` with a brake rate that meets both tight-law conditions under ``k`` steps of
+    latency at step ``dt`` [s]: ``headroom`` (> 1) times :func:`brake_rate_for_latency`, or
+    the rate ``params`` already has (``brake_rate``, else the gains' ``lam``) if that is larger.
+    Raises :class:`GainError` if the creep condition fails at ``k`` (it does not depend on the
+    brake rate: lower ``creep_speed`` or raise ``near_range``) or no rate exists."""
+    g = _gains(gains)
+    p = _params(params, g)
+    h = positive(headroom, "headroom")
+    if not h > 1.0:
+        raise ValueRangeError(f"headroom: expected a factor > 1, got {h}")
+    need = brake_rate_for_latency(p, g, dt, k, sampled=sampled)
+    _, creep = tight_margins(p, g, dt, k, sampled=sampled)
+    if not creep > MARGIN_TOL:
+        raise GainError(f"creep_speed: the creep condition fails at k = {k} steps "
+                        f"(d_b - d_phi - 2 v_c (k + 1) dt = {creep:.3g} m); lower creep_speed "
+                        f"or raise near_range", equation="tight",
+                        required=2.0 * p.creep_speed * (k + 1) * dt,
+                        given=p.near_range - g.d_phi)
+    have = g.lam if p.brake_rate is None else p.brake_rate
+    return dataclasses.replace(p, brake_rate=max(have, h * need))

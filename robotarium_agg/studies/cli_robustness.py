@@ -15,7 +15,7 @@ FAULT_NAMES = ("flip_theta_dot", "flip_in_cone", "flip_sgn_delta", "flip_in_ring
                "actuation", "speed_spread", "latency", "dead")
 EXECUTORS = ("serial", "process", "dask")
 METHOD_NAMES = ("paper", "ours", "ours_filtered", "ours_confirmed", "ours_exit",
-                "ours_filtered_exit")
+                "ours_filtered_exit", "ours_latency2", "ours_filtered_latency2")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -44,7 +44,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="only these of each fault's levels (a bounded subset, e.g. at N = 800)")
     p.add_argument("--methods", nargs="+", default=None, choices=METHOD_NAMES,
                    help="only these methods (default: the grid's four; the two with the exit "
-                        "turn, the latency remedy, on request)")
+                        "turn and the two designed for 2 steps of latency on request)")
     p.add_argument("--backend", choices=("numpy", "numba"), default="numpy",
                    help="simulator back end (numba: the [fast] extra; the same rows)")
     p.add_argument("--report-only", action="store_true",

@@ -103,32 +103,19 @@ BACKENDS: tuple[str, ...] = ("numpy", "numba")
 
 
 
-def _ours(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
-    from ..core.tight_law import TIGHT_PAPER_SCALE, TightController
-    return TightController(g, n, TIGHT_PAPER_SCALE, dt=dt)
-
-
-def _ours_exit(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
-    from ..core.tight_law import TIGHT_EXIT, TightController
-    return TightController(g, n, TIGHT_EXIT, dt=dt)
-
-
-def _ours_filtered_exit(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
-    from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
-    from ..core.tight_law import TIGHT_EXIT
-    return FilteredTightController(g, n, TIGHT_EXIT, FILTER_PAPER_SCALE, dt=dt)
-
-
-def _ours_filtered(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
-    from ..core.sign_filter import FILTER_PAPER_SCALE, FilteredTightController
-    from ..core.tight_law import TIGHT_PAPER_SCALE
-    return FilteredTightController(g, n, TIGHT_PAPER_SCALE, FILTER_PAPER_SCALE, dt=dt)
-
-
-def _ours_confirmed(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
-    from ..core.sign_filter import FILTER_CONFIRMED, FilteredTightController
-    from ..core.tight_law import TIGHT_PAPER_SCALE
-    return FilteredTightController(g, n, TIGHT_PAPER_SCALE, FILTER_CONFIRMED, dt=dt)
+def _tight(params: str, sign_filter: str | None = None
+           ) -> Callable[[Gains | Sequence[Gains], int, float], Any]:
+    """The factory of a tight-law method: the preset ``params`` of
+    :mod:`robotarium_agg.core.tight_law`, behind the filter preset ``sign_filter`` of
+    :mod:`robotarium_agg.core.sign_filter` if given (imported when a run builds it)."""
+    def make(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
+        from ..core import tight_law
+        p = getattr(tight_law, params)
+        if sign_filter is None:
+            return tight_law.TightController(g, n, p, dt=dt)
+        from ..core import sign_filter as sf
+        return sf.FilteredTightController(g, n, p, getattr(sf, sign_filter), dt=dt)
+    return make
 
 
 #: Methods: name -> controller factory ``(gains, n, dt) -> controller``.  ``paper``: the paper's
@@ -143,19 +130,24 @@ def _ours_confirmed(g: Gains | Sequence[Gains], n: int, dt: float) -> Any:
 #: (``FILTER_CONFIRMED``: the near hold only after a detection seen twice in a row, the speed
 #: resume also into CAUTION).  ``ours_exit``, ``ours_filtered_exit``: ``ours`` and
 #: ``ours_filtered`` with the exit turn (``TIGHT_EXIT``), outside the presets' grid.
+#: ``ours_latency2``, ``ours_filtered_latency2``: ``ours`` and ``ours_filtered`` with the brake
+#: rate designed for 2 steps of latency (``TIGHT_LATENCY2``, :mod:`robotarium_agg.core.latency`),
+#: also outside the grid.
 METHODS: dict[str, Callable[[Gains | Sequence[Gains], int, float], Any]] = {
     "paper": lambda g, n, dt: SwarmController(g, n),
-    "ours": _ours,
-    "ours_filtered": _ours_filtered,
-    "ours_confirmed": _ours_confirmed,
-    "ours_exit": _ours_exit,
-    "ours_filtered_exit": _ours_filtered_exit,
+    "ours": _tight("TIGHT_PAPER_SCALE"),
+    "ours_filtered": _tight("TIGHT_PAPER_SCALE", "FILTER_PAPER_SCALE"),
+    "ours_confirmed": _tight("TIGHT_PAPER_SCALE", "FILTER_CONFIRMED"),
+    "ours_exit": _tight("TIGHT_EXIT"),
+    "ours_filtered_exit": _tight("TIGHT_EXIT", "FILTER_PAPER_SCALE"),
+    "ours_latency2": _tight("TIGHT_LATENCY2"),
+    "ours_filtered_latency2": _tight("TIGHT_LATENCY2", "FILTER_PAPER_SCALE"),
 }
 #: The methods of the ``quick`` and ``full`` presets (the grid).  ``ours_exit`` and
 #: ``ours_filtered_exit`` (``ours`` and ``ours_filtered`` with the exit turn of
 #: :mod:`robotarium_agg.core.tight_law`, ``TIGHT_EXIT``: the remedy for the latency escape)
 #: run on request (``--methods ours_exit ours_filtered_exit``) on the faults the exit turn is
-#: meant for or could be set off by (docs/robustness.md).
+#: meant for or could be set off by (docs/robustness.md); so do the two latency-designed laws.
 GRID_METHODS: tuple[str, ...] = ("paper", "ours", "ours_filtered", "ours_confirmed")
 
 
