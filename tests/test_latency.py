@@ -19,6 +19,7 @@ from robotarium_agg.core.latency import (
     tight_margins,
 )
 from robotarium_agg.core.tight_law import (
+    TIGHT_EXIT,
     TIGHT_GTERNAL,
     TIGHT_LATENCY2,
     TIGHT_PAPER_SCALE,
@@ -166,5 +167,6 @@ def test_the_latency2_preset_is_the_design_for_two_steps():
     assert latency_steps_tight(TIGHT_LATENCY2, G, 0.05) == 2
     assert latency_steps_tight(TIGHT_PAPER_SCALE, G, 0.05) == -1
     assert TIGHT_LATENCY2.brake_rate >= latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, 2).brake_rate
-    assert dataclasses.replace(TIGHT_LATENCY2, brake_rate=None) == TIGHT_PAPER_SCALE
+    # TIGHT_EXIT (the exit turn) with the brake rate, nothing else
+    assert dataclasses.replace(TIGHT_LATENCY2, brake_rate=None) == TIGHT_EXIT
     TIGHT_LATENCY2.check(G, 0.05)   # and the law's own conditions (k = 0, continuous)

@@ -253,13 +253,15 @@ TIGHT_GTERNAL = TightParams(near_range=0.23, creep_speed=0.1, ring_hold=True)
 #: ``ours_exit`` of the robustness study).  At 1 and 3 steps of latency (N = 20, seeds 0-11)
 #: 10 and 20 steps gave identical runs, at 5 steps 11 of 12 (the same successes, 0 of 12).
 TIGHT_EXIT = TightParams(near_range=0.75, creep_speed=0.6, exit_turn_steps=10)
-#: ``TIGHT_PAPER_SCALE`` designed for 2 steps of latency at dt = 0.05 s (methods
-#: ``ours_latency2``, ``ours_filtered_latency2`` of the robustness study): the sampled braking
-#: condition of :mod:`robotarium_agg.core.latency` at k = 2 needs lam > 3.64 / 1.08 = 3.37
-#: m/s^2 (``brake_rate_for_latency``); 3.6 m/s^2 is that times 1.07 (slack 0.069 m), against
-#: the gains' 2.1.  The creep condition holds up to k = 3 (d_b - d_phi = 0.25 m > 2 v_c (k + 1)
-#: dt = 0.24 m).  Nothing else changes.
-TIGHT_LATENCY2 = TightParams(near_range=0.75, creep_speed=0.6, brake_rate=3.6)
+#: The paper-scale law designed for 2 steps of latency at dt = 0.05 s (methods
+#: ``ours_latency2``, ``ours_filtered_latency2`` of the robustness study): ``TIGHT_EXIT`` (the
+#: exit turn, against the latency escape) braking harder.  The sampled braking condition of
+#: :mod:`robotarium_agg.core.latency` at k = 2 needs lam > 3.64 / 1.08 = 3.37 m/s^2
+#: (``brake_rate_for_latency``); 3.6 m/s^2 is that times 1.07 (slack 0.069 m), against the
+#: gains' 2.1.  The creep condition holds up to k = 3 (d_b - d_phi = 0.25 m > 2 v_c (k + 1) dt
+#: = 0.24 m).  Nothing else changes.
+TIGHT_LATENCY2 = TightParams(near_range=0.75, creep_speed=0.6, brake_rate=3.6,
+                             exit_turn_steps=10)
 
 
 def caution_speed(t: float, t_e: FloatArray, v_e: FloatArray, lam: float | FloatArray,

@@ -130,9 +130,9 @@ def _tight(params: str, sign_filter: str | None = None
 #: (``FILTER_CONFIRMED``: the near hold only after a detection seen twice in a row, the speed
 #: resume also into CAUTION).  ``ours_exit``, ``ours_filtered_exit``: ``ours`` and
 #: ``ours_filtered`` with the exit turn (``TIGHT_EXIT``), outside the presets' grid.
-#: ``ours_latency2``, ``ours_filtered_latency2``: ``ours`` and ``ours_filtered`` with the brake
-#: rate designed for 2 steps of latency (``TIGHT_LATENCY2``, :mod:`robotarium_agg.core.latency`),
-#: also outside the grid.
+#: ``ours_latency2``, ``ours_filtered_latency2``: ``ours_exit`` and ``ours_filtered_exit``
+#: with the brake rate designed for 2 steps of latency (``TIGHT_LATENCY2``,
+#: :mod:`robotarium_agg.core.latency`), also outside the grid.
 METHODS: dict[str, Callable[[Gains | Sequence[Gains], int, float], Any]] = {
     "paper": lambda g, n, dt: SwarmController(g, n),
     "ours": _tight("TIGHT_PAPER_SCALE"),

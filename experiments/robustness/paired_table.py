@@ -1,14 +1,18 @@
-"""The exit turn against the laws without it, seed for seed, from the study's CSV.
+"""Two laws against each other, seed for seed, from the study's CSV.
 
-    python experiments/robustness/exit_turn_table.py [--csv docs/data/robustness/results.csv]
+    python experiments/robustness/paired_table.py [--csv docs/data/robustness/results.csv]
         [--n 20] [--faults none latency flip_in_ring flip_theta_dot flip_all]
+        [--pairs ours:ours_exit ours_filtered:ours_filtered_exit]
 
-For each fault level, the pairs ``ours`` / ``ours_exit`` and ``ours_filtered`` /
-``ours_filtered_exit`` over the seeds that all four laws ran at that point (a paired
-comparison: the same initial poses and the same fault draws), one markdown row each:
-successes, runs with a pair closer than d_phi, the mean largest-cluster fraction, the mean
-final distance to the target [m] (an escaped agent pulls it up) and the median t90 [s].
-docs/robustness.md ("The exit turn") shows these tables.  Reads the CSV only; runs nothing.
+For each fault level, the methods of every pair (default: the exit turn, ``ours`` /
+``ours_exit`` and ``ours_filtered`` / ``ours_filtered_exit``; ``--pairs
+ours:ours_latency2 ours_filtered:ours_filtered_latency2`` for the braking designed for 2 steps
+of latency) over the seeds that all of them ran at that point (a paired comparison: the same
+initial poses and the same fault draws), one markdown row each: successes, runs with a pair
+closer than d_phi, the mean largest-cluster fraction, the mean final distance to the target
+[m] (an escaped agent pulls it up) and the median t90 [s].  docs/robustness.md ("The exit
+turn", "Braking designed for a latency") shows these tables.  Reads the CSV only; runs
+nothing.
 """
 
 from __future__ import annotations
@@ -26,6 +30,13 @@ from robotarium_agg.studies.robustness import load_results
 PAIRS = (("ours", "ours_exit"), ("ours_filtered", "ours_filtered_exit"))
 
 
+def _pair(text: str) -> tuple[str, str]:
+    a, sep, b = text.partition(":")
+    if not (sep and a and b):
+        raise argparse.ArgumentTypeError(f"expected METHOD:METHOD, got {text!r}")
+    return a, b
+
+
 def _cell(rs: list[dict[str, str]]) -> str:
     k = sum(int(r["success"]) for r in rs)
     col = sum(int(r["collisions"]) > 0 for r in rs)
@@ -36,12 +47,13 @@ def _cell(rs: list[dict[str, str]]) -> str:
     return f"{k}/{len(rs)}, {col}, {lcf:.2f}, {far:.1f}, {med}"
 
 
-def table(rows: list[dict[str, str]], n: int, faults: list[str]) -> str:
+def table(rows: list[dict[str, str]], n: int, faults: list[str],
+          pairs: tuple[tuple[str, str], ...] = PAIRS) -> str:
     by: dict[tuple[str, float, str], dict[int, dict[str, str]]] = defaultdict(dict)
     for r in rows:
         if r["status"] == "ok" and int(r["n"]) == n:
             by[(r["fault"], float(r["level"]), r["method"])][int(r["seed"])] = r
-    methods = [m for p in PAIRS for m in p]
+    methods = [m for p in pairs for m in p]
     out = ["| fault | level | seeds | " + " | ".join(f"`{m}`" for m in methods) + " |",
            "|---|---|---|" + "---|" * len(methods)]
     for f in faults:
@@ -60,13 +72,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=20)
     ap.add_argument("--faults", nargs="+",
                     default=["none", "latency", "flip_in_ring", "flip_theta_dot", "flip_all"])
+    ap.add_argument("--pairs", type=_pair, nargs="+", default=list(PAIRS),
+                    help="METHOD:METHOD pairs (default: the exit turn's two)")
     a = ap.parse_args(argv)
     if not a.csv.exists():
         print(f"--csv: no such file {a.csv}", file=sys.stderr)
         return 2
     print("cells: successes / seeds, runs with a collision, mean largest-cluster fraction, "
           "mean final distance to O [m], median t90 [s]\n")
-    print(table(load_results(a.csv), a.n, a.faults))
+    print(table(load_results(a.csv), a.n, a.faults, tuple(a.pairs)))
     return 0
 
 
