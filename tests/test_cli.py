@@ -114,6 +114,17 @@ def test_gains_preset_alias(capsys):
     assert ("dt = 0.033 s (the Robotarium's step): (9) holds up to k = 2 sampled, up to k = 4 "
             "in continuous time") in out
     assert "dt = 0.05 s (the open-plane study's): (9) holds up to k = 1 sampled, up to k = 2" in out
+    assert "under k =" not in out
+
+
+def test_gains_latency_prints_the_lam_that_9_needs(capsys):
+    # TABLE_I_SIMULATION (v 2, d_c - d_phi 2 m), k = 9 at dt = 0.05 s: sampled, the delay alone
+    # closes 2 * 2 * 10 * 0.05 + 0.1 = 2.1 m; continuous 4 / (2 - 1.8) = 20 m/s^2
+    rc, out, _ = _run(capsys, "gains", "--gains", "TABLE_I_SIMULATION", "--latency", "9")
+    assert rc == 0
+    assert ("(9) under k = 9 steps at dt = 0.05 s (the open-plane study's): no lam (the delay "
+            "alone closes d_c - d_phi) sampled, lam > 20 m/s^2 in continuous time; "
+            "TABLE_I_SIMULATION has lam = 2.1 m/s^2") in out
 
 
 @pytest.mark.rps

@@ -12,6 +12,7 @@ from robotarium_agg.core.errors import GainError, OptionError, ValueRangeError
 from robotarium_agg.core.gains import TABLE_I_SIMULATION, preset
 from robotarium_agg.core.latency import (
     brake_rate_for_latency,
+    lam_for_latency,
     latency_steps_paper,
     latency_steps_tight,
     latency_tolerant,
@@ -170,3 +171,18 @@ def test_the_latency2_preset_is_the_design_for_two_steps():
     # TIGHT_EXIT (the exit turn) with the brake rate, nothing else
     assert dataclasses.replace(TIGHT_LATENCY2, brake_rate=None) == TIGHT_EXIT
     TIGHT_LATENCY2.check(G, 0.05)   # and the law's own conditions (k = 0, continuous)
+
+
+def test_lam_for_latency_hand_values():
+    # (9): v_bar^2 = 4, d_c - d_phi = 2 m; sampled k = 2: 2 - 2 * 2 * 3 * 0.05 - 2 * 0.05 = 1.3 m
+    assert lam_for_latency(G, 0.05, 2) == pytest.approx(4 / 1.3)
+    assert lam_for_latency(G, 0.05, 2, sampled=False) == pytest.approx(4 / 1.6)
+    at = dataclasses.replace(G, lam=lam_for_latency(G, 0.05, 2))
+    assert paper_margin(at, 0.05, 2) == pytest.approx(0.0, abs=1e-12)
+    above = dataclasses.replace(G, lam=1.01 * lam_for_latency(G, 0.05, 2))
+    assert latency_steps_paper(above, 0.05) == 2
+    with pytest.raises(GainError, match="no brake rate") as e:
+        lam_for_latency(G, 0.05, 9)          # 2 * 2 * 10 * 0.05 + 0.1 = 2.1 m > 2 m
+    assert e.value.equation == "9"
+    with pytest.raises(ValueRangeError, match="dt"):
+        lam_for_latency(G, 0.0, 1)

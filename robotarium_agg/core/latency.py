@@ -39,7 +39,9 @@ braking condition's terms only the brake rate is free once ``d_c``, ``d_b``, ``v
 ``v_c`` are fixed, so a tight law meant to survive ``k`` steps brakes at
 ``lam > (v_bar^2 - v_c^2) / (d_c - d_b - 2 v_bar k' dt - hold)``; the creep condition does not
 involve ``lam`` and must hold as it is.  A robot knows its own pipeline's delay, so choosing
-``k`` needs no communication.  ``TIGHT_LATENCY2`` (:mod:`robotarium_agg.core.tight_law`) is
+``k`` needs no communication.  The paper's law likewise (:func:`lam_for_latency`):
+``lam > v_bar^2 / (d_c - d_phi - 2 v_bar k' dt - v_bar dt)`` meets (9) at ``k``
+(``robotarium-agg gains --latency K`` prints both readings).  ``TIGHT_LATENCY2`` (:mod:`robotarium_agg.core.tight_law`) is
 the paper-scale law designed this way for 2 steps at ``dt`` = 0.05 s.
 
 Units: m, s, steps.  Pure functions.
@@ -55,8 +57,8 @@ from .gains import Gains
 from .tight_law import TightParams
 from .validate import positive, positive_int
 
-__all__ = ["MARGIN_TOL", "brake_rate_for_latency", "latency_steps_paper", "latency_steps_tight",
-           "latency_tolerant", "paper_margin", "tight_margins"]
+__all__ = ["MARGIN_TOL", "brake_rate_for_latency", "lam_for_latency", "latency_steps_paper",
+           "latency_steps_tight", "latency_tolerant", "paper_margin", "tight_margins"]
 
 #: A margin must exceed this [m] to count as positive: a condition met with equality in exact
 #: arithmetic (e.g. 0.23 - 0.21 = 2 * 0.1 * 3 * (1/30) m) can round either way.
@@ -150,6 +152,29 @@ def latency_steps_tight(params: TightParams, gains: Gains, dt: float, *,
                _largest(c0, 2.0 * params.creep_speed * dt))
 
 
+def _room_error(name: str, k: int, dt: float, closed: float, room: float) -> GainError:
+    return GainError(f"k: {k} steps of latency at dt = {dt} s close {closed:.3g} m before "
+                     f"braking starts, expected less than {name} = {room:.3g} m; no brake rate "
+                     f"meets the condition", equation="9" if name == "d_c - d_phi" else "tight",
+                     required=room, given=closed)
+
+
+def lam_for_latency(gains: Gains, dt: float, k: int, *, sampled: bool = True) -> float:
+    """The ``lam`` [m/s^2] at which (9)'s slack under ``k`` steps of latency is exactly zero
+    (module docstring): ``v_bar^2 / (d_c - d_phi - 2 v_bar k' dt [- v_bar dt])``; any larger
+    ``lam`` meets (9) at ``k``.  Raises :class:`GainError` if the delay alone closes
+    ``d_c - d_phi``."""
+    g = _gains(gains)
+    dt = positive(dt, "dt")
+    d = _delay(k, sampled)
+    v = g.v_bar_eff
+    closed = 2.0 * v * d * dt + (v * dt if sampled else 0.0)
+    room = g.d_c - g.d_phi - closed
+    if not room > MARGIN_TOL:
+        raise _room_error("d_c - d_phi", k, dt, closed, g.d_c - g.d_phi)
+    return v * v / room
+
+
 def brake_rate_for_latency(params: TightParams, gains: Gains, dt: float, k: int, *,
                            sampled: bool = True) -> float:
     """The brake rate [m/s^2] at which the tight law's braking slack under ``k`` steps of
@@ -163,13 +188,10 @@ def brake_rate_for_latency(params: TightParams, gains: Gains, dt: float, k: int,
     dt = positive(dt, "dt")
     d = _delay(k, sampled)
     v, vc, db = g.v_bar_eff, p.creep_speed, p.near_range
-    hold = (v - vc) * dt if sampled else 0.0
-    room = g.d_c - db - 2.0 * v * d * dt - hold
+    closed = 2.0 * v * d * dt + ((v - vc) * dt if sampled else 0.0)
+    room = g.d_c - db - closed
     if not room > MARGIN_TOL:
-        raise GainError(f"k: {k} steps of latency at dt = {dt} s close {2.0 * v * d * dt + hold:.3g}"
-                        f" m before braking starts, expected less than d_c - d_b = "
-                        f"{g.d_c - db:.3g} m; no brake rate meets the braking condition",
-                        equation="tight", required=g.d_c - db, given=2.0 * v * d * dt + hold)
+        raise _room_error("d_c - d_b", k, dt, closed, g.d_c - db)
     return max(v * v - vc * vc, 0.0) / room
 
 

@@ -7,13 +7,15 @@ import argparse
 import json
 from typing import Any
 
-from ..io.cliopts import add_options
+from ..io.cliopts import add_options, nonneg_int
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser("gains", help="check a gain preset against the paper's inequalities",
                               description=__doc__)
     add_options(p, "gains", default="ROBOTARIUM_GTERNAL")
+    p.add_argument("--latency", type=nonneg_int, default=None, metavar="K",
+                   help="also print the lam that (9) needs under K steps of latency")
     # the old spelling, kept as an alias
     p.add_argument("--preset", dest="preset", choices=p._option_string_actions["--gains"].choices,
                    help=argparse.SUPPRESS)
@@ -37,6 +39,19 @@ def main(args: argparse.Namespace) -> int:
               f"{steps(latency_steps_paper(g, dt))} sampled, "
               f"{steps(latency_steps_paper(g, dt, sampled=False))} in continuous time "
               "(core/latency.py)")
+    if args.latency is not None:
+        from ..core.errors import GainError
+        from ..core.latency import lam_for_latency
+        k = args.latency
+        for dt, where in ((TIME_STEP, "the Robotarium's step"), (0.05, "the open-plane study's")):
+            need = []
+            for sampled in (True, False):
+                try:
+                    need.append(f"lam > {lam_for_latency(g, dt, k, sampled=sampled):.4g} m/s^2")
+                except GainError:
+                    need.append("no lam (the delay alone closes d_c - d_phi)")
+            print(f"(9) under k = {k} steps at dt = {dt} s ({where}): {need[0]} sampled, "
+                  f"{need[1]} in continuous time; {name} has lam = {g.lam:g} m/s^2")
     for p in (GTERNAL, GRITSBOT_V1):
         print(f"-- {p.name}")
         print(check_platform(g, p))
