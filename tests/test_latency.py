@@ -186,3 +186,21 @@ def test_lam_for_latency_hand_values():
     assert e.value.equation == "9"
     with pytest.raises(ValueRangeError, match="dt"):
         lam_for_latency(G, 0.0, 1)
+
+
+def test_latency_design_refuses_what_would_not_hold_or_overflow():
+    # headroom so close to 1 that the slack is rounding noise: refused, not returned
+    with pytest.raises(GainError, match="headroom"):
+        latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, 2, headroom=1 + 1e-15)
+    with pytest.raises(ValueRangeError, match="headroom"):
+        latency_tolerant(TIGHT_PAPER_SCALE, G, 0.05, 2, headroom=1e308)
+    for call in (lambda: lam_for_latency(G, 0.05, 10**400),
+                 lambda: paper_margin(G, 0.05, 10**13)):
+        with pytest.raises(ValueRangeError, match="k"):
+            call()
+    for bad in (None, "no", 1):
+        with pytest.raises(ValueRangeError, match="sampled"):
+            lam_for_latency(G, 0.05, 2, sampled=bad)
+    # v_bar <= v_c: the law never brakes, so every rate meets the braking condition
+    slow = dataclasses.replace(G, v_max=0.6)
+    assert brake_rate_for_latency(TIGHT_PAPER_SCALE, slow, 0.05, 0) == 0.0

@@ -344,3 +344,40 @@ def test_braking_designed_for_two_steps_removes_the_latency_collisions() -> None
     assert runs["ours_latency2"]["collisions"] == 0
     assert runs["ours_latency2"]["min_pair_m"] >= 0.5
     assert runs["ours_latency2"]["success"] == 1
+
+
+def test_paired_table_pairs_seed_for_seed_and_refuses_bad_pairs(tmp_path, capsys) -> None:
+    """experiments/robustness/paired_table.py: only seeds both methods ran count; a level with
+    no common seed gives no row; malformed or unknown pairs are usage errors (exit 2); no
+    common row at all is exit 1."""
+    pt = _experiment("paired_table")
+
+    def row(level, method, seed, success, collisions, t90):
+        return {"fault": "latency", "level": str(level), "method": method, "n": "20",
+                "seed": str(seed), "status": "ok", "success": str(success),
+                "collisions": str(collisions), "largest_cluster_fraction": "1.0",
+                "final_mean_distance": "2.0", "t90_s": str(t90)}
+
+    rows = [row(1.0, "ours_exit", s, 1, 0, 30.0) for s in (0, 1, 2)]
+    rows += [row(1.0, "ours_latency2", s, s % 2, 3 * (s == 1), 40.0) for s in (1, 2, 3)]
+    rows += [row(2.0, "ours_exit", 0, 1, 0, 30.0), row(2.0, "ours_latency2", 5, 1, 0, 30.0)]
+    out = pt.table(rows, 20, ["latency"], (("ours_exit", "ours_latency2"),))
+    lines = out.strip().splitlines()
+    # seeds 1 and 2 only; level 2 has no common seed
+    assert lines[2:] == ["| latency | 1 | 2 | 2/2, 0, 1.00, 2.0, 30.0 | 1/2, 1, 1.00, 2.0, 40.0 |"]
+    for bad in ("ours:nosuch", "ours:ours_exit:paper", "ours:"):
+        with pytest.raises(SystemExit) as e:
+            pt.main(["--pairs", bad])
+        assert e.value.code == 2
+    capsys.readouterr()
+    csv_path = tmp_path / "results.csv"
+    with csv_path.open("w", newline="") as fh:
+        import csv as _csv
+        w = _csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    assert pt.main(["--csv", str(csv_path), "--faults", "latency", "--pairs",
+                    "ours_exit:ours_latency2"]) == 0
+    assert "| latency | 1 | 2 |" in capsys.readouterr().out
+    assert pt.main(["--csv", str(csv_path), "--n", "200", "--faults", "latency"]) == 1
+    assert "no fault level at N = 200" in capsys.readouterr().err

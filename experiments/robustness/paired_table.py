@@ -6,13 +6,13 @@
 
 For each fault level, the methods of every pair (default: the exit turn, ``ours`` /
 ``ours_exit`` and ``ours_filtered`` / ``ours_filtered_exit``; ``--pairs
-ours:ours_latency2 ours_filtered:ours_filtered_latency2`` for the braking designed for 2 steps
-of latency) over the seeds that all of them ran at that point (a paired comparison: the same
-initial poses and the same fault draws), one markdown row each: successes, runs with a pair
-closer than d_phi, the mean largest-cluster fraction, the mean final distance to the target
-[m] (an escaped agent pulls it up) and the median t90 [s].  docs/robustness.md ("The exit
-turn", "Braking designed for a latency") shows these tables.  Reads the CSV only; runs
-nothing.
+ours_exit:ours_latency2 ours_filtered_exit:ours_filtered_latency2`` for the brake rate designed
+for 2 steps of latency, the only difference within those pairs) over the seeds that all of them
+ran at that point (a paired comparison: the same initial poses and the same fault draws), one
+markdown row each (exit 1 if there is none): successes, runs with a pair closer than d_phi, the
+mean largest-cluster fraction, the mean final distance to the target [m] (an escaped agent
+pulls it up) and the median t90 [s].  docs/robustness.md ("The exit turn", "Braking designed
+for a latency") shows these tables.  Reads the CSV only; runs nothing.
 """
 
 from __future__ import annotations
@@ -25,16 +25,20 @@ from pathlib import Path
 
 import numpy as np
 
-from robotarium_agg.studies.robustness import load_results
+from robotarium_agg.studies.robustness import FAULTS, METHODS, load_results
 
 PAIRS = (("ours", "ours_exit"), ("ours_filtered", "ours_filtered_exit"))
 
 
 def _pair(text: str) -> tuple[str, str]:
-    a, sep, b = text.partition(":")
-    if not (sep and a and b):
+    parts = text.split(":")
+    if len(parts) != 2 or not all(parts):
         raise argparse.ArgumentTypeError(f"expected METHOD:METHOD, got {text!r}")
-    return a, b
+    for m in parts:
+        if m not in METHODS:
+            raise argparse.ArgumentTypeError(f"expected methods among {list(METHODS)}, got "
+                                             f"{m!r}")
+    return parts[0], parts[1]
 
 
 def _cell(rs: list[dict[str, str]]) -> str:
@@ -70,17 +74,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--csv", type=Path, default=Path("docs/data/robustness/results.csv"))
     ap.add_argument("--n", type=int, default=20)
-    ap.add_argument("--faults", nargs="+",
+    ap.add_argument("--faults", nargs="+", choices=["none", *FAULTS],
                     default=["none", "latency", "flip_in_ring", "flip_theta_dot", "flip_all"])
     ap.add_argument("--pairs", type=_pair, nargs="+", default=list(PAIRS),
                     help="METHOD:METHOD pairs (default: the exit turn's two)")
     a = ap.parse_args(argv)
-    if not a.csv.exists():
+    if not a.csv.is_file():
         print(f"--csv: no such file {a.csv}", file=sys.stderr)
         return 2
+    out = table(load_results(a.csv), a.n, a.faults, tuple(a.pairs))
+    if out.count("\n") <= 2:
+        print(f"no fault level at N = {a.n} where every method of {a.pairs} has a row",
+              file=sys.stderr)
+        return 1
     print("cells: successes / seeds, runs with a collision, mean largest-cluster fraction, "
           "mean final distance to O [m], median t90 [s]\n")
-    print(table(load_results(a.csv), a.n, a.faults, tuple(a.pairs)))
+    print(out)
     return 0
 
 

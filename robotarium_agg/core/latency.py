@@ -52,12 +52,14 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from .errors import GainError, OptionError, ValueRangeError
 from .gains import Gains
 from .tight_law import TightParams
 from .validate import positive, positive_int
 
-__all__ = ["MARGIN_TOL", "brake_rate_for_latency", "lam_for_latency", "latency_steps_paper",
+__all__ = ["MARGIN_TOL", "MAX_STEPS", "brake_rate_for_latency", "lam_for_latency", "latency_steps_paper",
            "latency_steps_tight", "latency_tolerant", "paper_margin", "tight_margins"]
 
 #: A margin must exceed this [m] to count as positive: a condition met with equality in exact
@@ -87,8 +89,20 @@ def _params(params: object, g: Gains) -> TightParams:
     return params
 
 
-def _delay(k: object, sampled: bool) -> int:
-    return positive_int(k, "k", minimum=0) + (1 if sampled else 0)
+#: The largest latency the functions take [steps] (beyond it the float arithmetic overflows
+#: long before; any real pipeline is many orders below it).
+MAX_STEPS = 10**12
+
+
+def _steps(k: object) -> int:
+    return positive_int(k, "k", minimum=0, maximum=MAX_STEPS)
+
+
+def _delay(k: object, sampled: object) -> int:
+    if not isinstance(sampled, (bool, np.bool_)):
+        raise ValueRangeError(f"sampled: expected a bool, got {type(sampled).__name__} "
+                              f"{sampled!r}")
+    return _steps(k) + (1 if sampled else 0)
 
 
 def paper_margin(gains: Gains, dt: float, k: int, *, sampled: bool = True) -> float:
@@ -112,7 +126,7 @@ def tight_margins(params: TightParams, gains: Gains, dt: float, k: int, *,
     p = _params(params, g)
     dt = positive(dt, "dt")
     d = _delay(k, sampled)
-    kk = positive_int(k, "k", minimum=0)
+    kk = _steps(k)
     v, vc, db = g.v_bar_eff, p.creep_speed, p.near_range
     lam = g.lam if p.brake_rate is None else p.brake_rate
     hold = (v - vc) * dt if sampled else 0.0
@@ -153,9 +167,10 @@ def latency_steps_tight(params: TightParams, gains: Gains, dt: float, *,
 
 
 def _room_error(name: str, k: int, dt: float, closed: float, room: float) -> GainError:
-    return GainError(f"k: {k} steps of latency at dt = {dt} s close {closed:.3g} m before "
-                     f"braking starts, expected less than {name} = {room:.3g} m; no brake rate "
-                     f"meets the condition", equation="9" if name == "d_c - d_phi" else "tight",
+    return GainError(f"k, dt: with k = {k} steps of latency at dt = {dt} s the agents close "
+                     f"{closed:.3g} m before the braking acts (the delay and the sampling), "
+                     f"expected less than {name} = {room:.3g} m; no brake rate meets the "
+                     f"condition", equation="9" if name == "d_c - d_phi" else "tight",
                      required=room, given=closed)
 
 
@@ -180,9 +195,10 @@ def brake_rate_for_latency(params: TightParams, gains: Gains, dt: float, k: int,
     """The brake rate [m/s^2] at which the tight law's braking slack under ``k`` steps of
     latency is exactly zero (module docstring, "designing for a latency"):
     ``(v_bar^2 - v_c^2) / (d_c - d_b - 2 v_bar k' dt - hold)``.  Any rate above it meets the
-    braking condition at ``k``; the creep condition is not involved (see
-    :func:`latency_tolerant`).  Raises :class:`GainError` if no finite rate does, i.e. the
-    agents close ``d_c - d_b`` during the delay alone."""
+    braking condition at ``k``; 0 where ``v_bar <= v_c`` (the law never brakes, so every rate
+    does).  The creep condition is not involved (see :func:`latency_tolerant`).  Raises
+    :class:`GainError` if no finite rate does, i.e. the agents close ``d_c - d_b`` during the
+    delay alone."""
     g = _gains(gains)
     p = _params(params, g)
     dt = positive(dt, "dt")
@@ -216,4 +232,16 @@ def latency_tolerant(params: TightParams, gains: Gains, dt: float, k: int, *,
                         required=2.0 * p.creep_speed * (k + 1) * dt,
                         given=p.near_range - g.d_phi)
     have = g.lam if p.brake_rate is None else p.brake_rate
-    return dataclasses.replace(p, brake_rate=max(have, h * need))
+    rate = max(have, h * need)
+    if not math.isfinite(rate):
+        raise ValueRangeError(f"headroom: expected a factor that keeps the brake rate finite, "
+                              f"got {h} (x {need:.3g} m/s^2)")
+    out = dataclasses.replace(p, brake_rate=rate)
+    braking, _ = tight_margins(out, g, dt, k, sampled=sampled)
+    if not braking > MARGIN_TOL:
+        # headroom barely above 1, or a room so small that no rate leaves a usable slack
+        raise GainError(f"headroom: the brake rate {rate:.6g} m/s^2 leaves a braking slack of "
+                        f"{braking:.3g} m at k = {k}, expected > {MARGIN_TOL} m; raise "
+                        f"headroom or lower near_range", equation="tight",
+                        required=MARGIN_TOL, given=braking)
+    return out
