@@ -41,8 +41,9 @@ braking condition's terms only the brake rate is free once ``d_c``, ``d_b``, ``v
 involve ``lam`` and must hold as it is.  A robot knows its own pipeline's delay, so choosing
 ``k`` needs no communication.  The paper's law likewise (:func:`lam_for_latency`):
 ``lam > v_bar^2 / (d_c - d_phi - 2 v_bar k' dt - v_bar dt)`` meets (9) at ``k``
-(``robotarium-agg gains --latency K`` prints both readings).  ``TIGHT_LATENCY2`` (:mod:`robotarium_agg.core.tight_law`) is
-the paper-scale law designed this way for 2 steps at ``dt`` = 0.05 s.
+(``robotarium-agg gains --latency K`` prints both readings).  ``TIGHT_LATENCY2``
+(:mod:`robotarium_agg.core.tight_law`) is the paper-scale law designed this way for 2 steps at
+``dt`` = 0.05 s, with the exit turn (docs/robustness.md, "braking designed for a latency").
 
 Units: m, s, steps.  Pure functions.
 """
