@@ -381,3 +381,31 @@ def test_paired_table_pairs_seed_for_seed_and_refuses_bad_pairs(tmp_path, capsys
     assert "| latency | 1 | 2 |" in capsys.readouterr().out
     assert pt.main(["--csv", str(csv_path), "--n", "200", "--faults", "latency"]) == 1
     assert "no fault level at N = 200" in capsys.readouterr().err
+
+
+def test_every_method_builds_its_law_and_filter() -> None:
+    """Each study method is the preset pair the docs name (a misspelt preset name in a factory
+    would otherwise surface only when a run builds it)."""
+    from robotarium_agg.core import sign_filter as sf
+    from robotarium_agg.core import tight_law as tl
+    from robotarium_agg.core.controller import SwarmController
+    from robotarium_agg.core.gains import TABLE_I_SIMULATION
+
+    expected = {"ours": ("TIGHT_PAPER_SCALE", None),
+                "ours_filtered": ("TIGHT_PAPER_SCALE", "FILTER_PAPER_SCALE"),
+                "ours_confirmed": ("TIGHT_PAPER_SCALE", "FILTER_CONFIRMED"),
+                "ours_exit": ("TIGHT_EXIT", None),
+                "ours_filtered_exit": ("TIGHT_EXIT", "FILTER_PAPER_SCALE"),
+                "ours_latency2": ("TIGHT_LATENCY2", None),
+                "ours_filtered_latency2": ("TIGHT_LATENCY2", "FILTER_PAPER_SCALE")}
+    assert set(METHODS) == {"paper", *expected}
+    c = METHODS["paper"](TABLE_I_SIMULATION, 5, 0.05)
+    assert type(c) is SwarmController
+    for m, (params, filt) in expected.items():
+        c = METHODS[m](TABLE_I_SIMULATION, 5, 0.05)
+        assert c.params == getattr(tl, params), m
+        if filt is None:
+            assert type(c) is tl.TightController, m
+        else:
+            assert type(c) is sf.FilteredTightController, m
+            assert c.sign_filter.params == getattr(sf, filt), m
