@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from . import __version__
-from .core.errors import AggError, DriveInTimeoutError, PreflightError
+from .core.errors import AggError, DriveInTimeoutError, PreflightError, WorkerLostError
 from .io.cliopts import add_options
 
 #: (command words, owning module, one-line help). The module defines ``add_parser(subparsers)``
@@ -53,8 +53,9 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
 #: Groups of two-word commands: group word -> help.
 GROUPS: dict[str, str] = {"study": "studies beyond the paper's figures"}
 
-#: Errors that mean "refused / unclean", exit code 1 (every other AggError is a usage error, 2).
-REFUSED: tuple[type[BaseException], ...] = (PreflightError, DriveInTimeoutError)
+#: Errors that mean "refused / unclean / not finished", exit code 1 (every other AggError is a
+#: usage error, 2).
+REFUSED: tuple[type[BaseException], ...] = (PreflightError, DriveInTimeoutError, WorkerLostError)
 
 EXIT_OK, EXIT_UNCLEAN, EXIT_USAGE, EXIT_INTERRUPT = 0, 1, 2, 130
 

@@ -277,3 +277,27 @@ def test_interrupts_are_taken_only_at_the_pool_loop_safe_points():
     finally:
         signal.signal(signal.SIGTERM, old_term)
         signal.signal(signal.SIGINT, old_int)
+
+
+def _die_on_two(x: int) -> int:
+    """A pool task that kills its own worker process on item 2 (the OOM killer, a stray kill)."""
+    import os
+    import signal
+    if x == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return x
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_a_worker_killed_alone_is_a_typed_error_after_the_finished_results():
+    """A worker that dies without a result is WorkerLostError (exit 1 from the CLI, one line),
+    not concurrent.futures' BrokenProcessPool traceback; what finished first was yielded."""
+    from robotarium_agg.cli import EXIT_UNCLEAN, REFUSED
+    from robotarium_agg.core.errors import WorkerLostError
+    from robotarium_agg.studies.sweep import process_results
+    got = []
+    with pytest.raises(WorkerLostError, match="run the same command again to resume"):
+        for r in process_results(_die_on_two, [0, 1, 2, 3], max_workers=1):
+            got.append(r)
+    assert got == [0, 1]
+    assert issubclass(WorkerLostError, REFUSED) and EXIT_UNCLEAN == 1

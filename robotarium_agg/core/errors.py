@@ -23,6 +23,7 @@ __all__ = [
     "SensorUnavailableError",
     "ShapeError",
     "ValueRangeError",
+    "WorkerLostError",
 ]
 
 
@@ -132,6 +133,11 @@ class BarrierWarning(UserWarning):
 
 class PreflightError(AggError, RuntimeError):
     """A submission bundle failed the preflight (see the JSON report for every reason)."""
+
+
+class WorkerLostError(AggError, RuntimeError):
+    """A process-pool worker ended without a result (killed by a signal, or out of memory); the
+    rows finished before it are kept, and the same command resumes."""
 
 
 class LogError(AggError, OSError):

@@ -42,7 +42,14 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..core.errors import AggError, ConfigError, OptionError, ValueRangeError, check_options
+from ..core.errors import (
+    AggError,
+    ConfigError,
+    OptionError,
+    ValueRangeError,
+    WorkerLostError,
+    check_options,
+)
 from ..core.optional import optional_import
 from ..io.config import read_json_object
 from .comparison import METHODS, ComparisonSpec, initial_poses, run_method, summarize_run
@@ -336,8 +343,11 @@ def process_results(fn: Callable[[Any], T], items: Iterable[Any],
     consumer stops early (an interrupt, an error) the queued items are cancelled and the running
     workers terminated at once, rather than waited for: what finished is already yielded, and
     the in-flight work is redone on resume. An interrupt is taken within ``poll`` seconds [s],
-    at a point outside the pool's locks (:class:`_DeferredInterrupts`)."""
+    at a point outside the pool's locks (:class:`_DeferredInterrupts`).  A worker that dies
+    without a result (a signal sent to it alone, the out-of-memory killer) raises
+    :class:`~robotarium_agg.core.errors.WorkerLostError`."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
     ex = ProcessPoolExecutor(max_workers=max_workers, initializer=_ignore_sigint)
     futs = [ex.submit(fn, item) for item in items]
     finished = False
@@ -349,7 +359,14 @@ def process_results(fn: Callable[[Any], T], items: Iterable[Any],
                 done, pending = wait(pending, timeout=poll, return_when=FIRST_COMPLETED)
                 for f in sorted(done, key=order.__getitem__):  # ties in submission order
                     interrupts.check()
-                    yield f.result()
+                    try:
+                        res = f.result()
+                    except BrokenProcessPool as exc:
+                        raise WorkerLostError(
+                            "a worker process ended without a result (killed by a signal, or "
+                            "out of memory); the rows finished before it are kept: run the same "
+                            "command again to resume") from exc
+                    yield res
                 interrupts.check()
             finished = True
         finally:
