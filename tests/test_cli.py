@@ -216,9 +216,11 @@ def test_signal_mid_run_keeps_partial_results(tmp_path, sig):
                              "--n", "4", "--duration", "600", "--skip-init"],
                             stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
+        hang_guard = time.monotonic() + 120   # a watchdog against a hung child, not a speed check
         while not any(tmp_path.glob(".r.partial-*/log/chunk_00000.npz")):
-            assert proc.poll() is None and time.monotonic() < deadline
+            assert proc.poll() is None, "the run ended before writing its first log chunk"
+            if time.monotonic() > hang_guard:
+                pytest.fail("no log chunk written: the child hangs")
             time.sleep(0.2)
         proc.send_signal(getattr(signal, sig))
         assert proc.wait(timeout=60) == 130

@@ -201,9 +201,9 @@ def _sweep_until_first_row(path, *extra, **popen):
     import time
     proc = subprocess.Popen([sys.executable, "-c", _SIGINT_SCRIPT % (BASE,), str(path), *extra],
                             start_new_session=True, **popen)
-    deadline = time.monotonic() + 120
+    hang_guard = time.monotonic() + 120   # a watchdog against a hung child, not a speed check
     while len(load_results(path)) < 1:
-        if proc.poll() is not None or time.monotonic() > deadline:
+        if proc.poll() is not None or time.monotonic() > hang_guard:
             proc.kill()
             raise AssertionError("the sweep wrote no row")
         time.sleep(0.2)

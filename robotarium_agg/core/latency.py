@@ -60,8 +60,9 @@ from .gains import Gains
 from .tight_law import TightParams
 from .validate import positive, positive_int
 
-__all__ = ["MARGIN_TOL", "MAX_STEPS", "brake_rate_for_latency", "lam_for_latency", "latency_steps_paper",
-           "latency_steps_tight", "latency_tolerant", "paper_margin", "tight_margins"]
+__all__ = ["MARGIN_TOL", "MAX_STEPS", "brake_rate_for_latency", "lam_for_latency",
+           "latency_steps_paper", "latency_steps_tight", "latency_tolerant", "paper_margin",
+           "tight_margins"]
 
 #: A margin must exceed this [m] to count as positive: a condition met with equality in exact
 #: arithmetic (e.g. 0.23 - 0.21 = 2 * 0.1 * 3 * (1/30) m) can round either way.
@@ -106,6 +107,21 @@ def _delay(k: object, sampled: object) -> int:
     return _steps(k) + (1 if sampled else 0)
 
 
+def _paper_closing(g: Gains, dt: float, k: object, sampled: object) -> float:
+    """What (9) loses to ``k`` steps of latency [m]: ``2 v_bar k' dt [+ v_bar dt]``."""
+    d = _delay(k, sampled)
+    v = g.v_bar_eff
+    return 2.0 * v * d * dt + (v * dt if sampled else 0.0)
+
+
+def _braking_closing(g: Gains, p: TightParams, dt: float, k: object, sampled: object) -> float:
+    """What the tight law's braking condition loses to ``k`` steps of latency [m]:
+    ``2 v_bar k' dt [+ (v_bar - v_c) dt]``."""
+    d = _delay(k, sampled)
+    v = g.v_bar_eff
+    return 2.0 * v * d * dt + ((v - p.creep_speed) * dt if sampled else 0.0)
+
+
 def paper_margin(gains: Gains, dt: float, k: int, *, sampled: bool = True) -> float:
     """The slack of (9) under ``k`` steps of latency at step ``dt`` [s], in m (module
     docstring): ``d_c - d_phi - v_bar^2 / lam - 2 v_bar k' dt [- v_bar dt]`` with
@@ -113,10 +129,8 @@ def paper_margin(gains: Gains, dt: float, k: int, *, sampled: bool = True) -> fl
     that latency iff the slack is > :data:`MARGIN_TOL`."""
     g = _gains(gains)
     dt = positive(dt, "dt")
-    d = _delay(k, sampled)
     v = g.v_bar_eff
-    hold = v * dt if sampled else 0.0
-    return g.d_c - g.d_phi - v * v / g.lam - 2.0 * v * d * dt - hold
+    return g.d_c - g.d_phi - v * v / g.lam - _paper_closing(g, dt, k, sampled)
 
 
 def tight_margins(params: TightParams, gains: Gains, dt: float, k: int, *,
@@ -126,12 +140,11 @@ def tight_margins(params: TightParams, gains: Gains, dt: float, k: int, *,
     g = _gains(gains)
     p = _params(params, g)
     dt = positive(dt, "dt")
-    d = _delay(k, sampled)
+    closing = _braking_closing(g, p, dt, k, sampled)
     kk = _steps(k)
     v, vc, db = g.v_bar_eff, p.creep_speed, p.near_range
     lam = g.lam if p.brake_rate is None else p.brake_rate
-    hold = (v - vc) * dt if sampled else 0.0
-    braking = g.d_c - db - (v * v - vc * vc) / lam - 2.0 * v * d * dt - hold
+    braking = g.d_c - db - (v * v - vc * vc) / lam - closing
     creep = db - g.d_phi - 2.0 * vc * (kk + 1) * dt
     return braking, creep
 
@@ -182,9 +195,8 @@ def lam_for_latency(gains: Gains, dt: float, k: int, *, sampled: bool = True) ->
     ``d_c - d_phi``."""
     g = _gains(gains)
     dt = positive(dt, "dt")
-    d = _delay(k, sampled)
     v = g.v_bar_eff
-    closed = 2.0 * v * d * dt + (v * dt if sampled else 0.0)
+    closed = _paper_closing(g, dt, k, sampled)
     room = g.d_c - g.d_phi - closed
     if not room > MARGIN_TOL:
         raise _room_error("d_c - d_phi", k, dt, closed, g.d_c - g.d_phi)
@@ -203,9 +215,8 @@ def brake_rate_for_latency(params: TightParams, gains: Gains, dt: float, k: int,
     g = _gains(gains)
     p = _params(params, g)
     dt = positive(dt, "dt")
-    d = _delay(k, sampled)
     v, vc, db = g.v_bar_eff, p.creep_speed, p.near_range
-    closed = 2.0 * v * d * dt + ((v - vc) * dt if sampled else 0.0)
+    closed = _braking_closing(g, p, dt, k, sampled)
     room = g.d_c - db - closed
     if not room > MARGIN_TOL:
         raise _room_error("d_c - d_b", k, dt, closed, g.d_c - db)

@@ -69,6 +69,7 @@ __all__ = [
     "COLUMNS",
     "FAULTS",
     "GRID_METHODS",
+    "METHOD_COLOURS",
     "METHODS",
     "FaultKind",
     "RobustnessConfig",
@@ -149,6 +150,22 @@ METHODS: dict[str, Callable[[Gains | Sequence[Gains], int, float], Any]] = {
 #: run on request (``--methods ours_exit ours_filtered_exit``) on the faults the exit turn is
 #: meant for or could be set off by (docs/robustness.md); so do the two latency-designed laws.
 GRID_METHODS: tuple[str, ...] = ("paper", "ours", "ours_filtered", "ours_confirmed")
+
+#: Curve colours per method, fixed so that a method keeps its colour whichever others are in
+#: the CSV (matplotlib's C0-C9; brown, C5, is left out: overlapping red and orange bands look
+#: brown).
+METHOD_COLOURS: dict[str, str] = {
+    "ours": "C0", "ours_confirmed": "C1", "ours_exit": "C2", "ours_filtered": "C3",
+    "ours_filtered_exit": "C4", "ours_latency2": "C6", "paper": "C7",
+    "ours_filtered_latency2": "C8"}
+
+
+def _colour(method: str, methods: Sequence[str]) -> str:
+    """:data:`METHOD_COLOURS`, else C9 and on for a method without one (by its place)."""
+    if method in METHOD_COLOURS:
+        return METHOD_COLOURS[method]
+    extra = [m for m in methods if m not in METHOD_COLOURS]
+    return f"C{(9 + extra.index(method)) % 10}"
 
 
 @dataclass(frozen=True)
@@ -507,7 +524,7 @@ def plot_curves(rows: Sequence[Mapping[str, str]], out_dir: str | os.PathLike[st
                     full = [np.full(len(grid), np.nan) for _ in range(3)]
                     for f_arr, vals in zip(full, (lo, mid, hi)):
                         f_arr[at] = vals
-                    colour = f"C{methods.index(m) % 10}"  # one colour per method, every panel
+                    colour = _colour(m, methods)  # one colour per method, every panel
                     ax.plot(x, full[1], marker="o", label=m, color=colour)
                     ax.fill_between(x, full[0], full[2], alpha=0.25, color=colour)
                 ax.set_xticks(np.arange(len(grid)), [f"{v:g}" for v in grid], fontsize=7)
