@@ -409,3 +409,39 @@ def test_every_method_builds_its_law_and_filter() -> None:
         else:
             assert type(c) is sf.FilteredTightController, m
             assert c.sign_filter.params == getattr(sf, filt), m
+
+
+def test_merge_streams_appends_missing_keys_and_refuses_a_conflict(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import csv
+    merge = _experiment("merge_streams")
+    cfg = RobustnessConfig(("flip_all",), ("paper",), (6,), (0, 1), 3.0, quick=True)
+    whole = tmp_path / "whole"
+    run_study(cfg, whole, executor="serial")
+    rows = load_results(whole / "results.csv")
+    def write(path: Path, rs: list[dict[str, str]]) -> None:
+        with path.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rs[0]))
+            w.writeheader()
+            w.writerows(rs)
+    base, a, b = tmp_path / "base.csv", tmp_path / "a.csv", tmp_path / "b.csv"
+    write(base, rows[:2])
+    write(a, rows[:5])                    # a copy of base that ran three more
+    timed = [dict(r, wall_time="9.9") for r in rows[3:]]   # overlaps a; only wall_time differs
+    write(b, timed)
+    before = base.read_bytes()
+    assert merge.main([str(base), str(a), str(b)]) == 0
+    assert "rows appended" in capsys.readouterr().out
+    merged = load_results(base)
+    assert base.read_bytes().startswith(before)          # existing rows keep their bytes
+    assert [r["seed"] + r["level"] for r in merged] == [r["seed"] + r["level"] for r in rows]
+    assert merge.main([str(base), str(a)]) == 0          # nothing new: nothing appended
+    assert load_results(base) == merged
+    capsys.readouterr()
+    bad = [dict(rows[0], min_pair_m="0.123")]            # the same key, another result
+    write(b, bad)
+    size = base.stat().st_size
+    assert merge.main([str(base), str(b)]) == 1
+    assert "two different rows" in capsys.readouterr().err and base.stat().st_size == size
+    with pytest.raises(SystemExit) as exc:
+        merge.main([str(base), str(tmp_path / "none.csv")])
+    assert exc.value.code == 2

@@ -41,7 +41,6 @@ seed-major, so an interrupted ``--full`` covers every point with the same number
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
@@ -62,7 +61,7 @@ from ..core.runner import Runner, RunnerRecord, SignOnlyPolicy
 from ..core.validate import positive, positive_int
 from ..sim.world import NEIGHBOUR_SKIN, OpenPlaneWorld
 from .comparison import ComparisonSpec, initial_poses
-from .sweep import EXECUTORS, _existing_keys, _fmt, execute
+from .sweep import EXECUTORS, _existing_keys, _fmt, _rows, execute
 
 __all__ = [
     "BACKENDS",
@@ -367,12 +366,8 @@ def expand(config: RobustnessConfig) -> list[RobustnessRun]:
 
 
 def load_results(path: str | os.PathLike[str]) -> list[dict[str, str]]:
-    """The CSV's rows (none if the file is absent)."""
-    p = Path(path)
-    if not p.exists():
-        return []
-    with p.open(newline="") as fh:
-        return list(csv.DictReader(fh))
+    """The CSV's rows in file order (none if the file is absent)."""
+    return _rows(Path(path))
 
 
 def run_study(config: RobustnessConfig, out_dir: str | os.PathLike[str], *,

@@ -63,6 +63,7 @@ __all__ = [
     "execute",
     "expand",
     "load_results",
+    "merge_results",
     "process_results",
     "run_one",
     "run_sweep",
@@ -288,6 +289,58 @@ class _Appender:
 
     def close(self) -> None:
         self.fh.close()
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    """The CSV's rows in file order (an absent file: no rows)."""
+    if not path.exists():
+        return []
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def merge_results(dest: str | os.PathLike[str], sources: Sequence[str | os.PathLike[str]], *,
+                  columns: Sequence[str] = COLUMNS, key: Sequence[str] = KEY,
+                  ignore: Sequence[str] = ("wall_time",)) -> tuple[int, int]:
+    """Append to the CSV ``dest`` the rows of ``sources`` whose key it lacks, in source order.
+
+    How runs split over several output folders (streams onto copies of one CSV) come back
+    together.  A key already present (in ``dest`` or an earlier source) is skipped if its
+    row agrees in every column but ``ignore``; a row that disagrees is a
+    :class:`ValueRangeError` raised before anything is written.  ``dest`` only grows (the
+    sweep's own appender), so its existing rows keep their bytes.  Returns
+    ``(rows appended, duplicate keys skipped)``."""
+    dest_p = Path(dest)
+    seen: dict[tuple[str, ...], dict[str, str]] = {}
+    _existing_keys(dest_p, columns, key)   # checks dest's columns
+    for r in _rows(dest_p):
+        seen[tuple(r[k] for k in key)] = r
+    new: list[dict[str, str]] = []
+    dup = 0
+    for src in sources:
+        src_p = Path(src)
+        if not src_p.exists():
+            raise ValueRangeError(f"sources: expected existing CSV files, got {str(src_p)!r}")
+        _existing_keys(src_p, columns, key)   # checks the source's columns
+        for r in _rows(src_p):
+            k = tuple(r[c] for c in key)
+            old = seen.get(k)
+            if old is None:
+                seen[k] = r
+                new.append(r)
+                continue
+            diff = [c for c in columns if c not in ignore and old[c] != r[c]]
+            if diff:
+                raise ValueRangeError(f"sources: key {dict(zip(key, k))} has two different rows "
+                                      f"(columns {diff}) in {str(src_p)!r}: nothing written")
+            dup += 1
+    out = _Appender(dest_p, columns)
+    try:
+        for r in new:
+            out.write(r)
+    finally:
+        out.close()
+    return len(new), dup
 
 
 def _serial(runs: Sequence[Any], fn: Callable[[Any], dict[str, str]] = run_one
